@@ -1,0 +1,256 @@
+"""The compiled form every back end runs: a core formula lowered, for one sampling period, into a
+straight-line program of operations over whole signals.
+
+Lowering hash-conses structurally equal sub-formulas (AST nodes compare without spans), so a
+sub-formula shared by several properties or repeated inside one is computed once. Each op's
+arguments are indices of earlier ops; ``Program.outputs`` holds the op index of every compiled formula.
+Intervals are converted from time units to whole samples here, which is why a program belongs to one
+period.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from .. import ast
+from ..errors import SpecValueError
+
+# Bounds that are a multiple of the period up to floating-point noise (0.3 / 0.1) are accepted.
+_MULTIPLE_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True, slots=True)
+class Load:
+    """A real-valued signal column."""
+
+    name: str
+
+
+@dataclass(frozen=True, slots=True)
+class Const:
+    value: float
+
+
+@dataclass(frozen=True, slots=True)
+class Arith:
+    op: ast.ArithOp
+    left: int
+    right: int
+
+
+@dataclass(frozen=True, slots=True)
+class Negate:
+    operand: int
+
+
+@dataclass(frozen=True, slots=True)
+class Func:
+    func: ast.FuncName
+    args: tuple[int, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class Predicate:
+    """``left op right`` over two real-valued ops: the leaves of every formula."""
+
+    op: ast.CompareOp
+    left: int
+    right: int
+
+
+@dataclass(frozen=True, slots=True)
+class Truth:
+    value: bool
+
+
+@dataclass(frozen=True, slots=True)
+class Negation:
+    operand: int
+
+
+@dataclass(frozen=True, slots=True)
+class Conjunction:
+    left: int
+    right: int
+
+
+@dataclass(frozen=True, slots=True)
+class Disjunction:
+    left: int
+    right: int
+
+
+@dataclass(frozen=True, slots=True)
+class Window:
+    """always/eventually (future) and historically/once (past) over ``[lo, hi]`` samples; ``hi`` None
+    means unbounded."""
+
+    op: ast.TemporalOp
+    operand: int
+    lo: int
+    hi: int | None
+
+
+@dataclass(frozen=True, slots=True)
+class Until:
+    """``left until[lo, hi] right`` (future) or ``left since[lo, hi] right`` (past)."""
+
+    op: str  # "until" | "since"
+    left: int
+    right: int
+    lo: int
+    hi: int | None
+
+
+@dataclass(frozen=True, slots=True)
+class Shift:
+    """prev/next by one sample, and rise/fall edges."""
+
+    op: ast.StepOp
+    operand: int
+
+
+Op = (Load | Const | Arith | Negate | Func | Predicate | Truth | Negation | Conjunction | Disjunction
+      | Window | Until | Shift)
+
+FORMULA_OPS = (Predicate, Truth, Negation, Conjunction, Disjunction, Window, Until, Shift)
+
+
+@dataclass(frozen=True, slots=True)
+class Program:
+    ops: tuple[Op, ...]
+    outputs: tuple[int, ...]
+    period: float
+
+    @property
+    def signals(self) -> tuple[str, ...]:
+        return tuple(sorted({op.name for op in self.ops if isinstance(op, Load)}))
+
+    def future_horizon(self, index: int | None = None) -> int | None:
+        """Samples of look-ahead each output needs (None if unbounded): the delay of an online
+        monitor. With ``index`` None, the maximum over all outputs."""
+        horizons = _horizons(self.ops)
+        chosen = self.outputs if index is None else (self.outputs[index],)
+        result = 0
+        for i in chosen:
+            h = horizons[i]
+            if h is None:
+                return None
+            result = max(result, h)
+        return result
+
+
+def _horizons(ops: Sequence[Op]) -> list[int | None]:
+    out: list[int | None] = []
+    for op in ops:
+        match op:
+            case Load() | Const() | Truth():
+                h: int | None = 0
+            case Window(op=kind, operand=a, hi=hi):
+                inner = out[a]
+                if kind in ("always", "eventually"):
+                    h = None if inner is None or hi is None else inner + hi
+                else:
+                    h = inner
+            case Until(op=kind, left=a, right=b, hi=hi):
+                inner = _max_or_none(out[a], out[b])
+                if kind == "until":
+                    h = None if inner is None or hi is None else inner + hi
+                else:
+                    h = inner
+            case Shift(op="next", operand=a):
+                inner = out[a]
+                h = None if inner is None else inner + 1
+            case Shift(operand=a) | Negate(operand=a) | Negation(operand=a):
+                h = out[a]
+            case Arith(left=a, right=b) | Predicate(left=a, right=b) | Conjunction(left=a, right=b) \
+                    | Disjunction(left=a, right=b):
+                h = _max_or_none(out[a], out[b])
+            case Func(args=args):
+                h = 0
+                for a in args:
+                    h = _max_or_none(h, out[a])
+        out.append(h)
+    return out
+
+
+def _max_or_none(a: int | None, b: int | None) -> int | None:
+    return None if a is None or b is None else max(a, b)
+
+
+def lower(formulas: Sequence[ast.Node], *, period: float = 1.0) -> Program:
+    """Lowers core formulas (see ``ast``) for traces sampled every ``period`` time units."""
+    if not (period > 0 and math.isfinite(period)):
+        raise ValueError(f"sampling period must be positive and finite, got {period!r}")
+    builder = _Builder(period)
+    outputs = tuple(builder.node(f) for f in formulas)
+    return Program(tuple(builder.ops), outputs, period)
+
+
+class _Builder:
+    def __init__(self, period: float) -> None:
+        self.period = period
+        self.ops: list[Op] = []
+        self.index: dict[Op, int] = {}
+
+    def emit(self, op: Op) -> int:
+        found = self.index.get(op)
+        if found is None:
+            found = self.index[op] = len(self.ops)
+            self.ops.append(op)
+        return found
+
+    def node(self, node: ast.Node) -> int:
+        match node:
+            case ast.Num(value=v):
+                return self.emit(Const(float(v)))
+            case ast.Name(id=name):
+                return self.emit(Load(name))
+            case ast.Neg(operand=a):
+                return self.emit(Negate(self.node(a)))
+            case ast.BinOp(op=op, left=a, right=b):
+                return self.emit(Arith(op, self.node(a), self.node(b)))
+            case ast.Call(func=func, args=args):
+                return self.emit(Func(func, tuple(self.node(a) for a in args)))
+            case ast.BoolLit(value=v):
+                return self.emit(Truth(v))
+            case ast.Compare(op=op, left=a, right=b):
+                return self.emit(Predicate(op, self.node(a), self.node(b)))
+            case ast.Not(operand=a):
+                return self.emit(Negation(self.node(a)))
+            case ast.Logic(op="and", left=a, right=b):
+                return self.emit(Conjunction(self.node(a), self.node(b)))
+            case ast.Logic(op="or", left=a, right=b):
+                return self.emit(Disjunction(self.node(a), self.node(b)))
+            case ast.Temporal(op=op, interval=interval, operand=a):
+                lo, hi = self.samples(interval)
+                return self.emit(Window(op, self.node(a), lo, hi))
+            case ast.TemporalBinary(op=("until" | "since") as op, interval=interval, left=a, right=b):
+                lo, hi = self.samples(interval)
+                return self.emit(Until(op, self.node(a), self.node(b), lo, hi))
+            case ast.Step(op=op, operand=a):
+                return self.emit(Shift(op, self.node(a)))
+        raise TypeError(f"not a core formula node (desugar first): {node!r}")
+
+    def samples(self, interval: ast.Interval | None) -> tuple[int, int | None]:
+        if interval is None:
+            return 0, None
+        lo = self.bound(interval.lo, interval)
+        hi = None if interval.hi is None else self.bound(interval.hi, interval)
+        assert hi is None or lo <= hi, "the checker rejects reversed intervals"
+        return lo, hi
+
+    def bound(self, bound: ast.Node, interval: ast.Interval) -> int:
+        if not isinstance(bound, ast.Num):
+            raise TypeError(f"interval bounds must be numbers after checking: {bound!r}")
+        ratio = bound.value / self.period
+        steps = round(ratio)
+        if abs(ratio - steps) > _MULTIPLE_TOLERANCE * max(1.0, abs(ratio)):
+            raise SpecValueError(
+                f"interval bound {bound.value:g} is not a multiple of the sampling period {self.period:g}",
+                span=bound.span or interval.span,
+                hint="bounds are in the trace's time unit; use a multiple of the period or resample the trace",
+            )
+        return int(steps)
