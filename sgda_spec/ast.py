@@ -143,6 +143,7 @@ class SignalDecl:
     name: str
     type: SignalType
     span: Span | None = _span()
+    name_span: Span | None = _span()  # the declared name alone, for errors about the name
 
 
 @dataclass(frozen=True, slots=True)
@@ -150,6 +151,7 @@ class ConstDecl:
     name: str
     value: Node
     span: Span | None = _span()
+    name_span: Span | None = _span()  # the declared name alone, for errors about the name
 
 
 @dataclass(frozen=True, slots=True)
@@ -157,6 +159,7 @@ class ParamDecl:
     name: str
     value: Node
     span: Span | None = _span()
+    name_span: Span | None = _span()  # the declared name alone, for errors about the name
 
 
 @dataclass(frozen=True, slots=True)
@@ -164,6 +167,7 @@ class LetDecl:
     name: str
     body: Node
     span: Span | None = _span()
+    name_span: Span | None = _span()  # the declared name alone, for errors about the name
 
 
 @dataclass(frozen=True, slots=True)
@@ -172,6 +176,7 @@ class PropertyDecl:
     weight: Node | None
     body: Node
     span: Span | None = _span()
+    name_span: Span | None = _span()  # the declared name alone, for errors about the name
 
 
 Decl = SignalDecl | ConstDecl | ParamDecl | LetDecl | PropertyDecl

@@ -14,8 +14,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from .. import ast
-from ..errors import SpecValueError
+from sgda_spec import ast
+from sgda_spec.errors import SpecValueError
 
 # Bounds that are a multiple of the period up to floating-point noise (0.3 / 0.1) are accepted.
 _MULTIPLE_TOLERANCE = 1e-9
@@ -156,10 +156,7 @@ def _horizons(ops: Sequence[Op]) -> list[int | None]:
                     h = inner
             case Until(op=kind, left=a, right=b, hi=hi):
                 inner = _max_or_none(out[a], out[b])
-                if kind == "until":
-                    h = None if inner is None or hi is None else inner + hi
-                else:
-                    h = inner
+                h = (None if inner is None or hi is None else inner + hi) if kind == "until" else inner
             case Shift(op="next", operand=a):
                 inner = out[a]
                 h = None if inner is None else inner + 1
@@ -251,6 +248,7 @@ class _Builder:
             raise SpecValueError(
                 f"interval bound {bound.value:g} is not a multiple of the sampling period {self.period:g}",
                 span=bound.span or interval.span,
-                hint="bounds are in the trace's time unit; use a multiple of the period or resample the trace",
+                hint="bounds are in the trace's time unit; use a multiple of the period or resample the "
+                     "trace",
             )
         return int(steps)

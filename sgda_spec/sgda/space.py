@@ -25,7 +25,9 @@ class Continuous:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low < self.high):
-            raise ValueError(f"parameter {self.name!r}: need finite low < high, got [{self.low}, {self.high}]")
+            raise ValueError(
+                f"parameter {self.name!r}: need finite low < high, got [{self.low}, {self.high}]"
+            )
 
     def describe(self) -> str:
         unit = f" {self.unit}" if self.unit else ""
@@ -87,7 +89,9 @@ class ParameterSpace:
         checked: dict[str, Value] = {}
         for parameter in self.parameters:
             if parameter.name not in values:
-                raise InvalidConditions(f"missing condition field {parameter.name!r} ({parameter.describe()})")
+                raise InvalidConditions(
+                    f"missing condition field {parameter.name!r} ({parameter.describe()})"
+                )
             raw = values[parameter.name]
             if isinstance(parameter, Continuous):
                 if isinstance(raw, bool) or not isinstance(raw, int | float | np.floating | np.integer):

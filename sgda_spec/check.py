@@ -1,0 +1,446 @@
+"""Names, types, values and intervals of a parsed module; the result is a ``CheckedSpec`` whose
+property formulas are in the core subset (``desugar.py``) with every name a signal.
+
+Declarations may come in any order. One namespace holds every declared name. Types are two kinds,
+numbers and formulas: float and int signals, consts and params are numbers; a bool signal is a
+formula (``p`` means ``p > 0.5``); a ``let`` has the kind of its body.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import numbers
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import Literal
+
+from . import ast, desugar
+from .errors import SpecNameError, SpecTypeError, SpecValueError
+from .source import Source, Span
+from .unparse import format_number, unparse
+
+Kind = Literal["number", "formula"]
+
+DEFAULT_WEIGHT = 0.5
+# The trace's time column; a signal cannot take its name.
+TIME_COLUMN = "time"
+
+_CONSTANT_HINT = "only numbers, consts, params and lets of those may appear here"
+_DeclWithValue = ast.ConstDecl | ast.ParamDecl
+_FORMULA_NODES = (ast.BoolLit, ast.Compare, ast.Not, ast.Logic, ast.Temporal, ast.TemporalBinary, ast.Step)
+_KIND_OF_DECL = {ast.SignalDecl: "signal", ast.ConstDecl: "const", ast.ParamDecl: "param",
+                 ast.LetDecl: "let", ast.PropertyDecl: "property"}
+
+
+@dataclass(frozen=True, slots=True)
+class CheckedProperty:
+    name: str
+    weight: float
+    formula: ast.Node  # core (desugared); every Name is a signal
+    span: Span | None = field(default=None, compare=False, repr=False)
+
+
+@dataclass(frozen=True, slots=True)
+class CheckedSpec:
+    source: Source
+    signals: tuple[tuple[str, ast.SignalType], ...]
+    params: tuple[tuple[str, float], ...]  # effective values, overrides applied
+    constants: tuple[tuple[str, float], ...]
+    properties: tuple[CheckedProperty, ...]
+    # Each let's core body, so that free formulas (check_formula) may use them too.
+    lets: tuple[tuple[str, ast.Node], ...] = ()
+
+
+def check(module: ast.Module, *, params: Mapping[str, float] | None = None) -> CheckedSpec:
+    """Checks a parsed module and desugars its properties. ``params`` overrides param values by
+    name. Raises a ``SpecError`` subclass for the first problem found."""
+    source = module.span.source if module.span is not None else Source("<spec>", "")
+    checker = _Checker.for_module(module, source)
+    checker.override(params or {})
+    for decl in module.decls:
+        if isinstance(decl, ast.ConstDecl | ast.ParamDecl):
+            checker.value_of(decl.name)
+        elif isinstance(decl, ast.LetDecl):
+            checker.let(decl.name)
+    properties = tuple(checker.property(d) for d in module.decls if isinstance(d, ast.PropertyDecl))
+    return CheckedSpec(
+        source=source,
+        signals=tuple((d.name, d.type) for d in module.decls if isinstance(d, ast.SignalDecl)),
+        params=tuple((d.name, checker.values[d.name]) for d in module.decls if isinstance(d, ast.ParamDecl)),
+        constants=tuple((d.name, checker.values[d.name]) for d in module.decls
+                        if isinstance(d, ast.ConstDecl)),
+        properties=properties,
+        lets=tuple((d.name, checker.let(d.name)[1]) for d in module.decls if isinstance(d, ast.LetDecl)),
+    )
+
+
+def check_formula(node: ast.Node, spec: CheckedSpec) -> ast.Node:
+    """A free formula (a partition cell's text, a query) checked and desugared against ``spec``'s
+    signals, consts, params and lets."""
+    checker = _Checker.for_spec(spec)
+    checker.expect_formula(node, "a formula to monitor is a formula")
+    return checker.core(node)
+
+
+class _Checker:
+    def __init__(self, source: Source) -> None:
+        self.source = source
+        self.signals: dict[str, ast.SignalType] = {}
+        self.numbers: dict[str, _DeclWithValue] = {}  # const and param declarations
+        self.let_decls: dict[str, ast.LetDecl] = {}
+        self.declared: dict[str, ast.Decl] = {}
+        self.values: dict[str, float] = {}  # evaluated consts and params
+        self.lets: dict[str, tuple[Kind, ast.Node]] = {}  # resolved lets: kind and core body
+        self.resolving: list[str] = []  # names under evaluation, for cycle paths
+
+    @classmethod
+    def for_module(cls, module: ast.Module, source: Source) -> _Checker:
+        checker = cls(source)
+        for decl in module.decls:
+            checker.declare(decl)
+        return checker
+
+    @classmethod
+    def for_spec(cls, spec: CheckedSpec) -> _Checker:
+        checker = cls(spec.source)
+        checker.signals = dict(spec.signals)
+        checker.values = {**dict(spec.constants), **dict(spec.params)}
+        checker.lets = {name: (_core_kind(body), body) for name, body in spec.lets}
+        return checker
+
+    # --- declarations -------------------------------------------------------------------------------
+
+    def declare(self, decl: ast.Decl) -> None:
+        span = decl.name_span or decl.span
+        first = self.declared.get(decl.name)
+        if first is not None:
+            kind, first_kind = _KIND_OF_DECL[type(decl)], _KIND_OF_DECL[type(first)]
+            message = (f"duplicate {kind} '{decl.name}'" if kind == first_kind
+                       else f"'{decl.name}' is already declared as a {first_kind}")
+            where = first.name_span or first.span
+            raise SpecNameError(message, span=span,
+                                hint=f"first declared at {where.location()}" if where else "names are unique")
+        if decl.name == "inf":
+            raise SpecNameError("'inf' cannot be declared", span=span,
+                                hint="'inf' is the unbounded end of an interval, as in [0:inf]")
+        match decl:
+            case ast.SignalDecl(name=name, type=signal_type):
+                if name == TIME_COLUMN:
+                    raise SpecNameError(
+                        f"a signal cannot be named '{TIME_COLUMN}'", span=span,
+                        hint=f"'{TIME_COLUMN}' is the trace's time column (the sample times); "
+                             "rename the signal")
+                self.signals[name] = signal_type
+            case ast.ConstDecl() | ast.ParamDecl():
+                self.numbers[decl.name] = decl
+            case ast.LetDecl():
+                self.let_decls[decl.name] = decl
+            case ast.PropertyDecl():
+                pass
+        self.declared[decl.name] = decl
+
+    def override(self, params: Mapping[str, float]) -> None:
+        declared_params = [name for name, d in self.numbers.items() if isinstance(d, ast.ParamDecl)]
+        for name, value in params.items():
+            decl = self.declared.get(name)
+            if not isinstance(decl, ast.ParamDecl):
+                if decl is not None:
+                    kind = _KIND_OF_DECL[type(decl)]
+                    raise SpecNameError(f"cannot set '{name}': it is a {kind}, not a param",
+                                        span=decl.name_span or decl.span,
+                                        hint=f"declare it with 'param {name} = ...' to make it settable")
+                raise SpecNameError(f"unknown param '{name}' in the overrides", location=self.source.name,
+                                    hint=_params_hint(name, declared_params))
+            given: object = value  # callers outside mypy's reach pass anything
+            if isinstance(given, bool) or not isinstance(given, numbers.Real):
+                raise SpecTypeError(f"param '{name}' must be set to a number, got {value!r}",
+                                    location=self.source.name)
+            number = float(value)
+            if not math.isfinite(number):
+                raise SpecValueError(f"param '{name}' must be finite, got {number!r}",
+                                     location=self.source.name)
+            self.values[name] = number
+
+    def value_of(self, name: str) -> float:
+        """The value of a const or param, evaluating its declaration (and what it uses) once."""
+        if name in self.values:
+            return self.values[name]
+        decl = self.numbers[name]
+        with self.resolve(name):
+            value = self.constant(decl.value, f"{_KIND_OF_DECL[type(decl)]} '{name}'")
+        self.values[name] = value
+        return value
+
+    def let(self, name: str) -> tuple[Kind, ast.Node]:
+        """A let's kind and core body."""
+        if name in self.lets:
+            return self.lets[name]
+        decl = self.let_decls[name]
+        with self.resolve(name):
+            kind = self.kind(decl.body)
+            resolved = (kind, self.core(decl.body))
+        self.lets[name] = resolved
+        return resolved
+
+    def resolve(self, name: str) -> _Resolving:
+        if name in self.resolving:
+            path = [*self.resolving[self.resolving.index(name):], name]
+            first = self.declared[path[0]]
+            raise SpecNameError(
+                f"'{path[0]}' is defined in terms of itself: {' -> '.join(path)}",
+                span=first.name_span or first.span,
+                hint="a let, const or param cannot use itself, directly or through other declarations")
+        return _Resolving(self.resolving, name)
+
+    def property(self, decl: ast.PropertyDecl) -> CheckedProperty:
+        self.expect_formula(decl.body, f"property '{decl.name}' must be a formula")
+        weight = DEFAULT_WEIGHT
+        if decl.weight is not None:
+            weight = self.constant(decl.weight, "a weight")
+            if not 0.0 < weight < 1.0:
+                raise SpecValueError(
+                    f"weight {format_number(weight)} of property '{decl.name}' is outside (0, 1)",
+                    span=decl.weight.span or decl.span,
+                    hint="a weight is a probability strictly between 0 and 1; leave it out for 0.5")
+        return CheckedProperty(decl.name, weight, self.core(decl.body), span=decl.span)
+
+    # --- kinds --------------------------------------------------------------------------------------
+
+    def kind(self, node: ast.Node) -> Kind:
+        """The kind of a surface node, checking everything inside it."""
+        match node:
+            case ast.Num():
+                return "number"
+            case ast.BoolLit():
+                return "formula"
+            case ast.Name(id=name):
+                return self.name_kind(node, name)
+            case ast.Neg(operand=a):
+                self.expect_number(a, "'-' needs a number")
+                return "number"
+            case ast.BinOp(op=op, left=a, right=b):
+                self.expect_number(a, f"'{op}' needs numbers")
+                self.expect_number(b, f"'{op}' needs numbers")
+                return "number"
+            case ast.Call(func=func, args=args):
+                for arg in args:
+                    self.expect_number(arg, f"{func} needs numbers")
+                return "number"
+            case ast.Compare(op=op, left=a, right=b):
+                self.expect_number(a, f"'{op}' compares numbers")
+                self.expect_number(b, f"'{op}' compares numbers")
+                return "formula"
+            case ast.Not(operand=a):
+                self.expect_formula(a, "'not' needs a formula")
+                return "formula"
+            case ast.Logic(op=op, left=a, right=b):
+                self.expect_formula(a, f"'{op}' needs formulas")
+                self.expect_formula(b, f"'{op}' needs formulas")
+                return "formula"
+            case ast.Temporal(op=op, interval=interval, operand=a):
+                self.interval(interval)
+                self.expect_formula(a, f"'{op}' needs a formula")
+                return "formula"
+            case ast.TemporalBinary(op=op, interval=interval, left=a, right=b):
+                self.interval(interval)
+                self.expect_formula(a, f"'{op}' needs formulas")
+                self.expect_formula(b, f"'{op}' needs formulas")
+                return "formula"
+            case ast.Step(op=op, operand=a):
+                self.expect_formula(a, f"'{op}' needs a formula")
+                return "formula"
+        raise TypeError(f"not a formula node: {node!r}")
+
+    def name_kind(self, node: ast.Name, name: str) -> Kind:
+        if name in self.signals:
+            return "formula" if self.signals[name] == "bool" else "number"
+        if name in self.values or name in self.numbers:
+            if name in self.numbers:
+                self.value_of(name)
+            return "number"
+        if name in self.lets or name in self.let_decls:
+            return self.let(name)[0]
+        raise self.unknown(node)
+
+    def unknown(self, node: ast.Name) -> SpecNameError:
+        name = node.id
+        if name in self.declared:  # a property: it has no value inside a formula
+            return SpecNameError(f"property '{name}' cannot be used inside a formula", span=node.span,
+                                 hint="share the formula through a 'let' and use that in both places")
+        known = [*self.signals, *self.values, *self.numbers, *self.lets, *self.let_decls]
+        hint = _glued_prefix_hint(name, known) or _did_you_mean(name, known)
+        if name == TIME_COLUMN:
+            hint = f"'{TIME_COLUMN}' is the trace's time column; interval bounds are measured in it"
+        elif name == "inf":
+            hint = "'inf' is only the unbounded end of an interval, as in [0:inf]"
+        return SpecNameError(f"unknown name '{name}'", span=node.span, hint=hint)
+
+    def expect_number(self, node: ast.Node, context: str) -> None:
+        if self.kind(node) == "number":
+            return
+        hint = None
+        if isinstance(node, ast.Name) and self.signals.get(node.id) == "bool":
+            hint = (f"a bool signal is a formula (true where it is above 0.5); "
+                    f"use it with not/and/or, e.g. 'not {node.id}'")
+        raise self.mismatch(node, context, hint)
+
+    def expect_formula(self, node: ast.Node, context: str) -> None:
+        if self.kind(node) == "formula":
+            return
+        text = self.text(node)
+        raise self.mismatch(node, context, f"compare it with something, e.g. '{text} > 0'")
+
+    def mismatch(self, node: ast.Node, context: str, hint: str | None) -> SpecTypeError:
+        return SpecTypeError(f"{context}; {self.describe(node)} is {self.what(node)}", span=node.span,
+                             hint=hint)
+
+    def what(self, node: ast.Node) -> str:
+        if isinstance(node, ast.Name):
+            if node.id in self.signals:
+                return f"a {self.signals[node.id]} signal"
+            decl = self.declared.get(node.id)
+            if decl is not None:
+                return f"a {_KIND_OF_DECL[type(decl)]} ({self.kind(node)})"
+        return "a formula" if self.kind(node) == "formula" else "a number"
+
+    def describe(self, node: ast.Node) -> str:
+        text = self.text(node)
+        return f"'{text}'" if len(text) <= 40 else f"'{text[:37]}...'"
+
+    def text(self, node: ast.Node) -> str:
+        if node.span is not None:
+            return " ".join(node.span.text.split())
+        return unparse(node)
+
+    # --- values -------------------------------------------------------------------------------------
+
+    def constant(self, node: ast.Node, what: str) -> float:
+        """The value of a constant numeric expression (numbers, consts, params, constant lets)."""
+        self.expect_number(node, f"{what} must be a number")
+        for name in _names(node):
+            if name.id in self.signals:
+                raise SpecTypeError(f"{what} must be a constant; it uses signal '{name.id}'", span=name.span,
+                                    hint=_CONSTANT_HINT)
+        core = self.core(node)
+        try:
+            value = desugar.constant_value(core)
+        except (ArithmeticError, ValueError) as exc:
+            raise SpecValueError(f"{what} cannot be computed: {_math_reason(exc)}", span=node.span) from None
+        if value is None:  # a let whose body mentions a signal
+            raise SpecTypeError(f"{what} must be a constant; '{self.text(node)}' depends on signals",
+                                span=node.span, hint=_CONSTANT_HINT)
+        if not math.isfinite(value):
+            raise SpecValueError(f"{what} is not finite ({value!r})", span=node.span)
+        return value
+
+    def interval(self, interval: ast.Interval | None) -> None:
+        if interval is None:
+            return
+        lo = self.constant(interval.lo, "an interval bound")
+        if lo < 0:
+            raise SpecValueError(f"interval starts at negative time {format_number(lo)}",
+                                 span=interval.span or interval.lo.span,
+                                 hint="bounds count time from now, forwards for future operators and "
+                                      "backwards for past ones (once[0:3] is the last 3 time units)")
+        if interval.hi is None:
+            return
+        hi = self.constant(interval.hi, "an interval bound")
+        if hi < lo:
+            raise SpecValueError(f"interval [{format_number(lo)}:{format_number(hi)}] is reversed",
+                                 span=interval.span or interval.hi.span,
+                                 hint=f"write the smaller bound first: "
+                                      f"[{format_number(hi)}:{format_number(lo)}]")
+
+    def core(self, node: ast.Node) -> ast.Node:
+        """The desugared form of a checked node."""
+        for name in _names(node):
+            if name.id in self.numbers:
+                self.value_of(name.id)
+            elif name.id in self.let_decls:
+                self.let(name.id)
+        bools = frozenset(name for name, t in self.signals.items() if t == "bool")
+        lets = {name: body for name, (_, body) in self.lets.items()}
+        return desugar.desugar(node, numbers=self.values, lets=lets, bool_signals=bools)
+
+
+class _Resolving:
+    """Marks a declaration as under evaluation for the duration of a ``with`` block."""
+
+    def __init__(self, stack: list[str], name: str) -> None:
+        self.stack = stack
+        self.name = name
+
+    def __enter__(self) -> None:
+        self.stack.append(self.name)
+
+    def __exit__(self, *exc: object) -> None:
+        self.stack.pop()
+
+
+def _names(node: ast.Node) -> Iterator[ast.Name]:
+    match node:
+        case ast.Name():
+            yield node
+        case ast.Num() | ast.BoolLit():
+            pass
+        case ast.Neg(operand=a) | ast.Not(operand=a) | ast.Step(operand=a):
+            yield from _names(a)
+        case ast.BinOp(left=a, right=b) | ast.Compare(left=a, right=b) | ast.Logic(left=a, right=b):
+            yield from _names(a)
+            yield from _names(b)
+        case ast.Call(args=args):
+            for arg in args:
+                yield from _names(arg)
+        case ast.Temporal(interval=interval, operand=a):
+            yield from _interval_names(interval)
+            yield from _names(a)
+        case ast.TemporalBinary(interval=interval, left=a, right=b):
+            yield from _interval_names(interval)
+            yield from _names(a)
+            yield from _names(b)
+
+
+def _interval_names(interval: ast.Interval | None) -> Iterator[ast.Name]:
+    if interval is not None:
+        yield from _names(interval.lo)
+        if interval.hi is not None:
+            yield from _names(interval.hi)
+
+
+def _core_kind(node: ast.Node) -> Kind:
+    return "formula" if isinstance(node, _FORMULA_NODES) else "number"
+
+
+def _did_you_mean(name: str, choices: list[str]) -> str | None:
+    close = difflib.get_close_matches(name, choices, n=1)
+    return f"did you mean '{close[0]}'?" if close else None
+
+
+# Prefix operators whose short or long spelling, glued to a name, makes one longer name (`Gx`).
+_PREFIX_SPELLINGS = ("always", "eventually", "historically", "once", "prev", "next", "not",
+                     "G", "F", "H", "O", "Y", "X")
+
+
+def _glued_prefix_hint(name: str, known: list[str]) -> str | None:
+    for spelling in _PREFIX_SPELLINGS:
+        rest = name[len(spelling):]
+        if name.startswith(spelling) and rest in known:
+            return f"did you mean '{spelling} {rest}'?"
+    return None
+
+
+def _params_hint(name: str, params: list[str]) -> str:
+    if not params:
+        return "this spec declares no params"
+    close = _did_you_mean(name, params)
+    listing = "the params are " + ", ".join(params)
+    return f"{close} ({listing})" if close else listing
+
+
+def _math_reason(exc: Exception) -> str:
+    if isinstance(exc, ZeroDivisionError):
+        return "division by zero"
+    if isinstance(exc, OverflowError):
+        return "the result is too large"
+    return "a function is undefined there (e.g. the square root of a negative number)"

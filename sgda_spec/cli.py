@@ -1,0 +1,312 @@
+"""The ``sgda-spec`` command.
+
+``sgda-spec check SPEC [TRACES...]`` lives here. Every other subcommand is a plugin: an entry point
+in the ``sgda_spec.commands`` group whose value is ``configure(parser) -> run(namespace) -> int``.
+A plugin is imported only when its subcommand runs, so a missing or broken plugin (the simulator's
+``simulate``, ``render`` and ``experiment`` need pymunk and torch) never slows down or breaks
+``check``.
+
+Exit status: 0 success; 1 ``check --min-per-cell N`` found a cell with fewer than N traces; 2 bad
+input or usage (the message names the file, line and column, or the trace, signal and sample); 3 an
+internal error (a bug: please report it; ``SGDA_SPEC_DEBUG=1`` shows the traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata
+import json
+import math
+import os
+import sys
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any, TextIO
+
+import numpy as np
+
+from .errors import SpecError
+from .partition import Cell, CellCount, Coverage
+from .spec import Evaluation, Spec, load_spec
+from .traces import read_traces
+
+EXIT_OK = 0
+EXIT_SHORT = 1
+EXIT_ERROR = 2
+EXIT_INTERNAL = 3
+
+PLUGIN_GROUP = "sgda_spec.commands"
+# Partitions up to this many cells are listed whole; beyond it only cells holding traces are.
+MAX_LISTED_CELLS = 1024
+
+_TARGET_LEGEND = (
+    "target: max(weight x traces, --min-per-cell), the cell's weight-proportional share of the traces\n"
+    "status: under = fewer traces than target; short = fewer than --min-per-cell (exit status 1); "
+    "empty = none"
+)
+
+Run = Callable[[argparse.Namespace], int | None]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Runs the command line ``argv`` (default ``sys.argv[1:]``) and returns the exit status."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    plugins = _plugins()
+    try:
+        if args and args[0] in plugins:
+            return _run_plugin(args[0], plugins[args[0]], args[1:])
+        namespace = _parser(plugins).parse_args(args)
+        run: Run = namespace.run
+        return int(run(namespace) or EXIT_OK)
+    except SystemExit as exc:  # --help, --version, usage errors, and commands that exit
+        return _exit_status(exc)
+    except SpecError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_ERROR
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"sgda-spec: {where}{exc.strerror or exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        return 130
+    except Exception as exc:
+        if os.environ.get("SGDA_SPEC_DEBUG"):
+            raise
+        print(f"sgda-spec: internal error: {type(exc).__name__}: {exc}\n"
+              "  please report this with the command line and its input files; "
+              "SGDA_SPEC_DEBUG=1 shows the traceback", file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+def _exit_status(exc: SystemExit) -> int:
+    code = exc.code
+    if code is None:
+        return EXIT_OK
+    return code if isinstance(code, int) else EXIT_ERROR
+
+
+def version() -> str:
+    try:
+        return importlib.metadata.version("sgda-spec")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown (not installed)"
+
+
+# --------------------------------------------------------------------------------------------------
+# Parser and plugins
+
+
+def _plugins() -> dict[str, importlib.metadata.EntryPoint]:
+    found: dict[str, importlib.metadata.EntryPoint] = {}
+    for entry in importlib.metadata.entry_points(group=PLUGIN_GROUP):
+        # The built-in command wins; of duplicates (an editable and a regular install), the first.
+        if entry.name != "check" and entry.name not in found:
+            found[entry.name] = entry
+    return found
+
+
+def _run_plugin(name: str, entry: importlib.metadata.EntryPoint, argv: Sequence[str]) -> int:
+    parser = argparse.ArgumentParser(prog=f"sgda-spec {name}")
+    try:
+        configure = entry.load()
+        run = configure(parser)
+        if not callable(run):
+            raise TypeError(f"configure() returned {run!r}, not a function to run")
+    except Exception as exc:  # whatever importing or configuring someone else's module raises
+        print(f"sgda-spec {name}: this command could not be loaded from {entry.value}: "
+              f"{type(exc).__name__}: {exc}\n"
+              "  hint: is the package that provides it installed, with its dependencies?", file=sys.stderr)
+        return EXIT_ERROR
+    return int(run(parser.parse_args(list(argv))) or EXIT_OK)
+
+
+def _parser(plugins: Mapping[str, importlib.metadata.EntryPoint]) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="sgda-spec",
+        description="Temporal-logic properties of trajectories: check specs and how traces cover "
+                    "their semantic partition.",
+        epilog="exit status: 0 ok, 1 a cell short of --min-per-cell, 2 bad input, 3 internal error")
+    parser.add_argument("--version", action="version", version=f"sgda-spec {version()}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    check = commands.add_parser(
+        "check", help="check a spec; with traces, report how they cover its partition",
+        description="Parse and check SPEC and print its properties and partition cells.\n"
+                    "With TRACES (CSV files with a header row, NPZ files holding one trace or a batch,\n"
+                    "or directories of such files), classify every trace and print each cell's count,\n"
+                    "fraction, weight and target.",
+        epilog=_TARGET_LEGEND, formatter_class=argparse.RawDescriptionHelpFormatter)
+    check.add_argument("spec", metavar="SPEC", help="a .spec file")
+    check.add_argument("traces", metavar="TRACES", nargs="*", help="trace files or directories")
+    check.add_argument("--set", metavar="NAME=VALUE", dest="params", action="append", default=[],
+                       type=_assignment, help="override a param of the spec (repeatable)")
+    check.add_argument("--min-per-cell", metavar="N", type=_count, default=None,
+                       help="exit with status 1 when a cell holds fewer than N traces")
+    check.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    check.set_defaults(run=_check, parser=check)
+
+    for name, entry in plugins.items():
+        # Listed for --help only: main() hands a plugin's arguments to the plugin's own parser.
+        commands.add_parser(name, help=f"(provided by {entry.value})", add_help=False)
+    return parser
+
+
+def _assignment(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    try:
+        number = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: {value!r} is not a number") from None
+    if not math.isfinite(number):
+        raise argparse.ArgumentTypeError(f"{text!r}: the value must be finite")
+    return name.strip(), number
+
+
+def _count(text: str) -> int:
+    try:
+        number = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if number < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {number}")
+    return number
+
+
+# --------------------------------------------------------------------------------------------------
+# check
+
+
+def _check(args: argparse.Namespace) -> int:
+    if args.min_per_cell is not None and not args.traces:
+        args.parser.error("--min-per-cell needs TRACES to count")
+    spec = load_spec(args.spec, params=dict(args.params))
+    coverage: Coverage | None = None
+    evaluation: Evaluation | None = None
+    if args.traces:
+        evaluation = spec.evaluate(read_traces(args.traces, signals=spec.required_signals))
+        coverage = evaluation.coverage(min_per_cell=args.min_per_cell or 0)
+    report = _report(spec, args.traces, evaluation, coverage, floor=args.min_per_cell)
+    if args.json:
+        json.dump(report, sys.stdout, indent=2, ensure_ascii=False)
+        sys.stdout.write("\n")
+    else:
+        _print_text(report, sys.stdout)
+    if coverage is not None and args.min_per_cell is not None and not coverage.ok:
+        return EXIT_SHORT
+    return EXIT_OK
+
+
+def _report(spec: Spec, paths: Sequence[str], evaluation: Evaluation | None, coverage: Coverage | None,
+            *, floor: int | None) -> dict[str, Any]:
+    """Everything ``check`` prints, as the JSON document ``--json`` writes."""
+    size = spec.partition.size
+    holds = None if evaluation is None else evaluation.satisfied.sum(axis=0)
+    cells: list[dict[str, Any]]
+    if coverage is None:
+        listed = "all" if size <= MAX_LISTED_CELLS else "none"
+        cells = [_cell_entry(spec.partition[i], None) for i in range(size)] if listed == "all" else []
+    else:
+        listed = "all" if size <= MAX_LISTED_CELLS else "nonempty"
+        rows: Iterable[CellCount] = coverage if listed == "all" else coverage.nonempty()
+        cells = [_cell_entry(row.cell, row) for row in rows]
+    report: dict[str, Any] = {
+        "spec": spec.source,
+        "params": dict(spec.params),
+        "properties": [{"bit": p.index, "name": p.name, "weight": p.weight, "formula": p.formula,
+                        "satisfied": None if holds is None else int(holds[p.index])}
+                       for p in spec.properties],
+        "partition_size": size,
+        "cells_listed": listed,
+        "cells": cells,
+        "traces": None,
+        "coverage": None,
+    }
+    if evaluation is not None and coverage is not None:
+        report["traces"] = {"count": len(evaluation), "paths": list(paths),
+                            "periods": sorted({float(p) for p in np.unique(evaluation.periods)})}
+        report["coverage"] = {"min_per_cell": floor, "covered": coverage.covered, "empty": coverage.empty,
+                              "under": coverage.under, "short": coverage.short,
+                              "ok": coverage.ok}
+    return report
+
+
+def _cell_entry(cell: Cell, row: CellCount | None) -> dict[str, Any]:
+    entry: dict[str, Any] = {"index": cell.index, "label": cell.label, "weight": cell.weight,
+                             "formula": cell.formula}
+    if row is not None:
+        entry.update(count=row.count, fraction=row.fraction, target=row.target, status=_status(row),
+                     empty=row.empty, under=row.under, short=row.short)
+    return entry
+
+
+def _status(row: CellCount) -> str:
+    # Nested flags (empty implies under; short implies under): the most severe one says it all.
+    if row.empty:
+        return "empty"
+    if row.short:
+        return "short"
+    if row.under:
+        return "under"
+    return "ok"
+
+
+def _number(value: float) -> str:
+    return f"{value:.4g}"
+
+
+def _print_text(report: Mapping[str, Any], out: TextIO) -> None:
+    properties = report["properties"]
+    size = report["partition_size"]
+    out.write(f"{report['spec']}: {len(properties)} properties, {size} cells\n")
+    if report["params"]:
+        out.write("params: " + ", ".join(f"{k} = {_number(v)}" for k, v in report["params"].items()) + "\n")
+    out.write("\nproperties\n")
+    traces = report["traces"]
+    if traces is None:
+        _table(out, ["bit", "name", "weight", "formula"],
+               [[str(p["bit"]), p["name"], _number(p["weight"]), p["formula"]] for p in properties])
+    else:
+        _table(out, ["bit", "name", "weight", "holds", "formula"],
+               [[str(p["bit"]), p["name"], _number(p["weight"]), f"{p['satisfied']}/{traces['count']}",
+                 p["formula"]] for p in properties])
+    out.write("\ncells (bit i of the index is set iff property i holds)\n")
+    coverage = report["coverage"]
+    if coverage is None:
+        if report["cells_listed"] == "none":
+            out.write(f"  {size} cells: too many to list (more than {MAX_LISTED_CELLS})\n")
+        else:
+            _table(out, ["cell", "weight", "label"],
+                   [[str(c["index"]), _number(c["weight"]), c["label"]] for c in report["cells"]])
+        return
+    _table(out, ["cell", "count", "fraction", "weight", "target", "status", "label"],
+           [[str(c["index"]), str(c["count"]), f"{c['fraction']:.3f}", _number(c["weight"]),
+             f"{c['target']:.1f}", c["status"], c["label"]] for c in report["cells"]])
+    if report["cells_listed"] == "nonempty":
+        out.write(f"  ({coverage['empty']} empty cells not listed)\n")
+    periods = ", ".join(_number(p) for p in traces["periods"])
+    out.write(f"\n{_traces(traces['count'])} (sampling period {periods}): {coverage['covered']} of {size} "
+              f"cells covered, {coverage['empty']} empty, {coverage['under']} under target\n")
+    out.write(_TARGET_LEGEND + "\n")
+    floor = coverage["min_per_cell"]
+    if floor is not None:
+        if coverage["ok"]:
+            out.write(f"ok: every cell holds at least {_traces(floor)} (--min-per-cell {floor})\n")
+        else:
+            out.write(f"FAILED: {coverage['short']} of {size} cells hold fewer than {_traces(floor)} "
+                      f"(--min-per-cell {floor})\n")
+
+
+def _traces(count: int) -> str:
+    return f"{count} trace" if count == 1 else f"{count} traces"
+
+
+def _table(out: TextIO, header: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
+    widths = [max([len(header[j]), *(len(row[j]) for row in rows)]) for j in range(len(header))]
+    for row in [list(header), *rows]:
+        cells = [text.ljust(width) for text, width in zip(row, widths, strict=True)]
+        out.write("  " + "  ".join(cells).rstrip() + "\n")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,233 @@
+"""Behaviour cloning: an MLP from normalised observations to the expert's actions, trained with torch,
+run with numpy.
+
+Training is reproducible bit for bit from its seed: a private ``torch.Generator`` draws the initial
+weights and the minibatch order, deterministic algorithms are on, and the intra-op thread count is fixed
+(parallelism comes from running several trainings in separate processes). The trained policy acts in
+float64 numpy and rounds its outputs, so an episode's actions do not depend on which other episodes
+share its batch.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import math
+import os
+import tempfile
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import torch
+
+# Decimals kept in every action: far below any actuator's resolution, far above the float64 noise that
+# BLAS blocking leaves in a row's result when its batch changes.
+_ACTION_DECIMALS = 6
+_FORMAT = "sgda-bc-1"
+
+
+@dataclass(frozen=True, kw_only=True)
+class BCConfig:
+    """Behaviour-cloning hyper-parameters; the defaults are the paper's (Appendix)."""
+
+    hidden: tuple[int, ...] = (256, 256, 256)
+    learning_rate: float = 1e-4
+    epochs: int = 100
+    batch_size: int = 500
+    loss: Literal["mse", "l1"] = "mse"
+    threads: int = 1
+
+    def __post_init__(self) -> None:
+        if not self.hidden or any(h < 1 for h in self.hidden):
+            raise ValueError(f"hidden layer sizes must be positive, got {self.hidden}")
+        if not (self.learning_rate > 0 and math.isfinite(self.learning_rate)):
+            raise ValueError(f"learning rate must be positive, got {self.learning_rate}")
+        if self.epochs < 1 or self.batch_size < 1 or self.threads < 1:
+            raise ValueError(
+                "epochs, batch size and threads must be >= 1, "
+                f"got {self.epochs}, {self.batch_size}, {self.threads}"
+            )
+        if self.loss not in ("mse", "l1"):
+            raise ValueError(f"loss must be 'mse' or 'l1', got {self.loss!r}")
+
+
+class BCPolicy:
+    """A trained policy: observations (B, obs_dim) -> actions (B, act_dim).
+
+    Only ``columns`` of the action are learned; the others are returned as 0 for the environment to
+    fill (e.g. the expert steering while the learner controls throttle and brake).
+    """
+
+    def __init__(
+        self,
+        *,
+        mean: np.ndarray,
+        scale: np.ndarray,
+        layers: Sequence[tuple[np.ndarray, np.ndarray]],
+        act_dim: int,
+        columns: Sequence[int],
+        training_loss: Sequence[float] = (),
+    ) -> None:
+        self.mean = np.asarray(mean, dtype=np.float64)
+        self.scale = np.asarray(scale, dtype=np.float64)
+        self.layers = [(np.asarray(w, dtype=np.float64), np.asarray(b, dtype=np.float64)) for w, b in layers]
+        self.act_dim = int(act_dim)
+        self.columns = tuple(int(c) for c in columns)
+        self.training_loss = tuple(float(x) for x in training_loss)
+        if self.mean.ndim != 1 or self.mean.shape != self.scale.shape:
+            raise ValueError(
+                f"mean and scale must be equal vectors, got {self.mean.shape} and {self.scale.shape}"
+            )
+        if not self.layers or self.layers[0][0].shape[1] != self.mean.shape[0]:
+            raise ValueError("the first layer must take obs_dim inputs")
+        if self.layers[-1][0].shape[0] != len(self.columns):
+            raise ValueError(
+                f"the last layer has {self.layers[-1][0].shape[0]} outputs for {len(self.columns)} columns"
+            )
+        if len(set(self.columns)) != len(self.columns) or any(
+            not 0 <= c < self.act_dim for c in self.columns
+        ):
+            raise ValueError(f"columns {self.columns} must be distinct indices below act_dim={self.act_dim}")
+
+    @property
+    def obs_dim(self) -> int:
+        return int(self.mean.shape[0])
+
+    def __call__(self, observations: np.ndarray) -> np.ndarray:
+        x = np.asarray(observations, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != self.obs_dim:
+            raise ValueError(f"expected observations of shape (B, {self.obs_dim}), got {x.shape}")
+        h = (x - self.mean) / self.scale
+        for i, (w, b) in enumerate(self.layers):
+            h = h @ w.T + b
+            if i < len(self.layers) - 1:
+                np.maximum(h, 0.0, out=h)
+        actions = np.zeros((x.shape[0], self.act_dim))
+        actions[:, list(self.columns)] = np.round(h, _ACTION_DECIMALS)
+        return actions
+
+    def save(self, path: str | Path) -> None:
+        """Writes the weights atomically as a plain tensor dictionary (loadable with weights_only)."""
+        payload = {
+            "format": _FORMAT,
+            "act_dim": self.act_dim,
+            "columns": list(self.columns),
+            "mean": torch.from_numpy(self.mean.copy()),
+            "scale": torch.from_numpy(self.scale.copy()),
+            "weights": [torch.from_numpy(w.copy()) for w, _ in self.layers],
+            "biases": [torch.from_numpy(b.copy()) for _, b in self.layers],
+            "training_loss": list(self.training_loss),
+        }
+        target = Path(path)
+        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as handle:
+                torch.save(payload, handle)
+                handle.flush()
+                os.fsync(handle.fileno())
+            os.replace(tmp, target)
+        except BaseException:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+            raise
+
+    @classmethod
+    def load(cls, path: str | Path) -> BCPolicy:
+        payload = torch.load(Path(path), weights_only=True, map_location="cpu")
+        if not isinstance(payload, dict) or payload.get("format") != _FORMAT:
+            raise ValueError(f"{path}: not a policy file written by BCPolicy.save")
+        return cls(
+            mean=payload["mean"].numpy(),
+            scale=payload["scale"].numpy(),
+            layers=[
+                (w.numpy(), b.numpy()) for w, b in zip(payload["weights"], payload["biases"], strict=True)
+            ],
+            act_dim=int(payload["act_dim"]),
+            columns=[int(c) for c in payload["columns"]],
+            training_loss=[float(x) for x in payload["training_loss"]],
+        )
+
+
+@contextlib.contextmanager
+def _deterministic_torch(threads: int) -> Iterator[None]:
+    previous_threads = torch.get_num_threads()
+    previous_deterministic = torch.are_deterministic_algorithms_enabled()
+    torch.set_num_threads(threads)
+    torch.use_deterministic_algorithms(True)
+    try:
+        yield
+    finally:
+        torch.use_deterministic_algorithms(previous_deterministic)
+        torch.set_num_threads(previous_threads)
+
+
+def _mlp(sizes: Sequence[int], generator: torch.Generator) -> torch.nn.Sequential:
+    modules: list[torch.nn.Module] = []
+    for i, (n_in, n_out) in enumerate(itertools.pairwise(sizes)):
+        layer = torch.nn.Linear(n_in, n_out, dtype=torch.float32)
+        # torch's default Linear initialisation, drawn from our generator instead of the global one.
+        with torch.no_grad():
+            torch.nn.init.kaiming_uniform_(layer.weight, a=math.sqrt(5), generator=generator)
+            bound = 1.0 / math.sqrt(n_in)
+            torch.nn.init.uniform_(layer.bias, -bound, bound, generator=generator)
+        modules.append(layer)
+        if i < len(sizes) - 2:
+            modules.append(torch.nn.ReLU())
+    return torch.nn.Sequential(*modules)
+
+
+def train_bc(
+    observations: np.ndarray,
+    actions: np.ndarray,
+    *,
+    config: BCConfig,
+    seed: int,
+    columns: Sequence[int] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> BCPolicy:
+    """Fits a policy to (observation, action) pairs; ``columns`` are the action columns to learn (all by
+    default). ``progress(epoch, epochs)`` is called after every epoch."""
+    x = np.asarray(observations, dtype=np.float64)
+    y = np.asarray(actions, dtype=np.float64)
+    if x.ndim != 2 or y.ndim != 2 or x.shape[0] != y.shape[0]:
+        raise ValueError(
+            f"need observations (N, obs_dim) and actions (N, act_dim), got {x.shape} and {y.shape}"
+        )
+    if x.shape[0] == 0:
+        raise ValueError("cannot train on an empty data set")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        raise ValueError("observations and actions must be finite")
+    learned = list(range(y.shape[1])) if columns is None else [int(c) for c in columns]
+    mean = x.mean(axis=0)
+    scale = x.std(axis=0)
+    scale[scale < 1e-6] = 1.0
+    n = x.shape[0]
+    with _deterministic_torch(config.threads):
+        generator = torch.Generator().manual_seed(int(seed))
+        model = _mlp([x.shape[1], *config.hidden, len(learned)], generator)
+        inputs = torch.from_numpy(((x - mean) / scale).astype(np.float32))
+        targets = torch.from_numpy(y[:, learned].astype(np.float32))
+        optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
+        criterion: torch.nn.Module = torch.nn.MSELoss() if config.loss == "mse" else torch.nn.L1Loss()
+        history: list[float] = []
+        for epoch in range(config.epochs):
+            order = torch.randperm(n, generator=generator)
+            total = 0.0
+            for start in range(0, n, config.batch_size):
+                batch = order[start : start + config.batch_size]
+                optimiser.zero_grad(set_to_none=True)
+                loss = criterion(model(inputs[batch]), targets[batch])
+                loss.backward()
+                optimiser.step()
+                total += float(loss.detach()) * int(batch.shape[0])
+            history.append(total / n)
+            if progress is not None:
+                progress(epoch + 1, config.epochs)
+        linear = [m for m in model if isinstance(m, torch.nn.Linear)]
+        layers = [(m.weight.detach().double().numpy(), m.bias.detach().double().numpy()) for m in linear]
+    return BCPolicy(
+        mean=mean, scale=scale, layers=layers, act_dim=y.shape[1], columns=learned, training_loss=history
+    )

@@ -1,0 +1,322 @@
+"""Running an experiment: the run directory, the worker processes, progress, the report.
+
+Jobs run in worker processes started with ``spawn`` (one BLAS and one torch thread each; two workers
+use both cores of a 2-core machine) or, with ``workers=0``, one after another in this process. Results
+do not depend on the number of workers.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import multiprocessing
+import os
+import queue
+import signal
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any, TextIO
+
+from tqdm import tqdm
+
+from . import loop, report, store
+from .loop import ConfigError, ExperimentConfig, Job, Planner, Problem
+from .outcomes import cell_count
+
+_MANIFEST = "run.json"
+_MANIFEST_FORMAT = 1
+_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+class JobFailed(RuntimeError):
+    """A job raised; carries the job's key and its traceback as text."""
+
+    def __init__(self, key: str, details: str) -> None:
+        super().__init__(f"job {key} failed:\n{details}")
+        self.key = key
+        self.details = details
+
+
+def manifest(problem: Problem, config: ExperimentConfig) -> dict[str, Any]:
+    return {
+        "format": _MANIFEST_FORMAT,
+        "problem": store.to_jsonable(problem.description),
+        "config": config.to_json(),
+    }
+
+
+def _differences(old: Any, new: Any, prefix: str = "") -> list[str]:
+    if isinstance(old, dict) and isinstance(new, dict):
+        out = []
+        for key in sorted(set(old) | set(new)):
+            out += _differences(old.get(key), new.get(key), f"{prefix}{key}.")
+        return out
+    return [] if old == new else [f"{prefix[:-1]}: {json.dumps(old)} there, {json.dumps(new)} now"]
+
+
+def check_run_dir(run_dir: Path, expected: dict[str, Any]) -> bool:
+    """Whether ``run_dir`` holds a run to resume; raises ConfigError if it holds another configuration."""
+    path = run_dir / _MANIFEST
+    if not path.exists():
+        if run_dir.exists() and any(run_dir.iterdir()):
+            raise ConfigError(
+                f"run directory {run_dir} is not empty and holds no {_MANIFEST}; choose another"
+            )
+        return False
+    try:
+        found = store.read_json(path)
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"cannot read {path}: {exc}") from None
+    # Round-trip through JSON so tuples and lists compare equal.
+    differences = _differences(found, json.loads(json.dumps(expected)))
+    if differences:
+        shown = "; ".join(differences[:3]) + (
+            f"; and {len(differences) - 3} more" if len(differences) > 3 else ""
+        )
+        raise ConfigError(
+            f"run directory {run_dir} holds a different configuration ({shown}); "
+            "pass another run directory or delete this one"
+        )
+    return True
+
+
+@contextlib.contextmanager
+def _locked(run_dir: Path) -> Iterator[None]:
+    handle = (run_dir / ".lock").open("a")
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ConfigError(f"another run is using {run_dir}") from None
+        yield
+    finally:
+        handle.close()
+
+
+class _Display:
+    """One bar for the run and one per running job (tqdm, when stderr is a terminal), plus one log line
+    per finished job."""
+
+    def __init__(self, total: int, *, enabled: bool, log: Callable[[str], None] | None) -> None:
+        self.enabled = enabled
+        self.log = log
+        self.started: dict[str, float] = {}
+        self.bars: dict[str, Any] = {}
+        self.overall: Any = tqdm(total=total, desc="sgda", unit="job", position=0, disable=not enabled)
+        self.slots: list[str | None] = []
+
+    def _slot(self, key: str) -> int:
+        if key in self.slots:
+            return self.slots.index(key) + 1
+        for i, holder in enumerate(self.slots):
+            if holder is None:
+                self.slots[i] = key
+                return i + 1
+        self.slots.append(key)
+        return len(self.slots)
+
+    def begin(self, job: Job) -> None:
+        self.started[job.key] = time.perf_counter()
+        if self.enabled:
+            self.bars[job.key] = tqdm(
+                total=0,
+                desc=job.key,
+                position=self._slot(job.key),
+                leave=False,
+                bar_format="{desc}: {postfix}",
+            )
+
+    def progress(self, key: str, stage: str, done: int, total: int) -> None:
+        bar = self.bars.get(key)
+        if bar is None:
+            return
+        bar.set_postfix_str(f"{stage} {done}/{total}" if total else stage)
+
+    def end(self, job: Job, *, counted: bool) -> None:
+        bar = self.bars.pop(job.key, None)
+        if bar is not None:
+            bar.close()
+            self.slots[self.slots.index(job.key)] = None
+        if counted:
+            self.overall.update(1)
+        seconds = time.perf_counter() - self.started.pop(job.key, time.perf_counter())
+        message = f"[{time.strftime('%H:%M:%S')}] {job.key} done in {seconds:.0f} s"
+        if self.log is not None:
+            if self.enabled:
+                tqdm.write(message, file=sys.stderr)
+            else:
+                self.log(message)
+
+    def close(self) -> None:
+        for bar in self.bars.values():
+            bar.close()
+        self.overall.close()
+
+
+def _counted(key: str) -> bool:
+    return not key.startswith("test:chunk:")
+
+
+def _run_inline(planner: Planner, display: _Display) -> None:
+    loop.set_reporter(display.progress)
+    try:
+        while not planner.finished:
+            ready = planner.ready()
+            if not ready:
+                raise RuntimeError("no job can start although the run is not finished")
+            job = ready[0]
+            planner.start(job)
+            display.begin(job)
+            job.function(*job.args)
+            planner.complete(job)
+            display.end(job, counted=_counted(job.key))
+    finally:
+        loop.set_reporter(None)
+
+
+def _worker(tasks: Any, events: Any) -> None:
+    # Ctrl-C reaches the whole process group; the parent decides, and stops the workers itself.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    import torch
+
+    torch.set_num_threads(1)
+    loop.set_reporter(lambda key, stage, done, total: events.put(("progress", key, stage, done, total)))
+    while True:
+        task = tasks.get()
+        if task is None:
+            return
+        key, function, args = task
+        try:
+            function(*args)
+        except BaseException:
+            events.put(("failed", key, traceback.format_exc()))
+        else:
+            events.put(("done", key))
+
+
+def _run_workers(planner: Planner, display: _Display, workers: int) -> None:
+    context = multiprocessing.get_context("spawn")
+    events: Any = context.Queue()
+    tasks: list[Any] = [context.Queue() for _ in range(workers)]
+    saved = {name: os.environ.get(name) for name in _THREAD_VARIABLES}
+    os.environ.update({name: "1" for name in _THREAD_VARIABLES})
+    processes = []
+    try:
+        for i in range(workers):
+            process = context.Process(
+                target=_worker, args=(tasks[i], events), daemon=True, name=f"sgda-worker-{i}"
+            )
+            process.start()
+            processes.append(process)
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+    running: dict[int, Job] = {}
+    clean = False
+    try:
+        while not planner.finished:
+            for i in range(workers):
+                if i in running:
+                    continue
+                ready = planner.ready()
+                if not ready:
+                    break
+                job = ready[0]
+                planner.start(job)
+                display.begin(job)
+                tasks[i].put((job.key, job.function, job.args))
+                running[i] = job
+            if not running:
+                raise RuntimeError("no job can start although the run is not finished")
+            try:
+                event = events.get(timeout=0.5)
+            except queue.Empty:
+                for i, job in running.items():
+                    if not processes[i].is_alive():
+                        raise JobFailed(
+                            job.key, f"worker process exited with code {processes[i].exitcode}"
+                        ) from None
+                continue
+            kind, key = event[0], event[1]
+            if kind == "progress":
+                display.progress(key, event[2], event[3], event[4])
+                continue
+            worker = next(i for i, job in running.items() if job.key == key)
+            job = running.pop(worker)
+            if kind == "failed":
+                raise JobFailed(key, event[2])
+            planner.complete(job)
+            display.end(job, counted=_counted(key))
+        clean = True
+    finally:
+        if clean:
+            for task_queue in tasks:
+                task_queue.put(None)
+            for process in processes:
+                process.join(timeout=10)
+        for process in processes:
+            if process.is_alive():
+                process.terminate()
+                process.join(timeout=5)
+        for q in (*tasks, events):
+            q.close()
+            q.cancel_join_thread()
+
+
+def run_experiment(
+    problem: Problem,
+    config: ExperimentConfig,
+    run_dir: str | os.PathLike[str],
+    *,
+    workers: int = 2,
+    progress: bool | None = None,
+    log: TextIO | None = None,
+) -> dict[str, Any]:
+    """Runs (or resumes) an experiment in ``run_dir`` and writes its report there; returns the results.
+
+    ``workers``: worker processes (0 runs every job in this process). ``progress``: show bars (default:
+    when stderr is a terminal). ``log``: where a line per finished job goes (None: nowhere).
+    """
+    if workers < 0:
+        raise ConfigError(f"workers must be >= 0, got {workers}")
+    root = Path(run_dir)
+    spec = problem.specification()
+    n_cells = cell_count(spec)
+    if config.test_min_per_cell * n_cells > config.test_episodes:
+        raise ConfigError(
+            f"a test set of {config.test_episodes} episodes cannot hold "
+            f"{config.test_min_per_cell} in each of "
+            f"{n_cells} cells"
+        )
+    expected = manifest(problem, config)
+    resume = check_run_dir(root, expected)
+    root.mkdir(parents=True, exist_ok=True)
+    with _locked(root):
+        if not resume:
+            store.write_json(root / _MANIFEST, expected)
+        store.remove_partial(root)
+        ctx = loop._Context(problem, config, str(root))
+        planner = Planner(ctx, n_cells=n_cells, lookahead=max(1, workers))
+        seeds, methods = len(config.seeds), len(config.methods)
+        total = 1 + seeds * (1 + methods + methods + 1)
+        remaining = total - sum(1 for key in planner.done if _counted(key)) - (1 if planner.test_done else 0)
+        enabled = sys.stderr.isatty() if progress is None else progress
+        emit = None if log is None else (lambda line: print(line, file=log, flush=True))
+        display = _Display(remaining, enabled=enabled, log=emit)
+        start = time.perf_counter()
+        try:
+            if workers == 0:
+                _run_inline(planner, display)
+            else:
+                _run_workers(planner, display, workers)
+        finally:
+            display.close()
+        results = report.write_report(root, problem, config, spec, wall_seconds=time.perf_counter() - start)
+    return results

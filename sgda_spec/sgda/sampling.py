@@ -1,0 +1,277 @@
+"""The sampling step of every method: a pool of k conditions, each with the current learner's episode.
+
+The first part of the pool is drawn from the uniform prior (it seeds the guided samplers and is the same
+for every method in a round); the rest is guided: EC-Sampling (Algorithm 2) picks a target cell by UCB
+for every sample, the single-specification baseline falsifies the conjunction of all properties with
+Bayesian optimisation, the individual-property baseline splits its budget over the properties and
+falsifies G(p) for each by adaptive cross-entropy importance sampling.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from .environment import Conditions, Environment, Policy, Trajectory, rollouts
+from .outcomes import Specification, classify
+from .samplers import BayesianSampler, CrossEntropySampler, GuidedSampler, Sample, Target, prior_log_density
+from .space import Value
+
+
+@dataclass(frozen=True, kw_only=True)
+class SamplingConfig:
+    """Hyper-parameters of the sampling step.
+
+    Fields:
+        sampler: SGDA's optimisation-guided sampler, "bo" (GP Bayesian optimisation, the paper's) or
+            "ce" (cross-entropy).
+        seed_fraction: share of the k samples drawn from the prior first (paper: half).
+        ucb_c: UCB exploration constant, applied to Q normalised to [0, 1].
+        exploration: a, the multiplier of the exploration bonus (same for every guided sampler).
+        bonus_points: paths are subsampled to at most this many points for the bonus's distances.
+        ce_iterations: cross-entropy levels per property in the individual-property baseline.
+        ce_elite_fraction, ce_smoothing: cross-entropy's rho and smoothing.
+    """
+
+    sampler: Literal["bo", "ce"] = "bo"
+    seed_fraction: float = 0.5
+    ucb_c: float = math.sqrt(2.0)
+    exploration: float = 0.05
+    bonus_points: int = 64
+    ce_iterations: int = 3
+    ce_elite_fraction: float = 0.2
+    ce_smoothing: float = 0.7
+
+    def __post_init__(self) -> None:
+        if self.sampler not in ("bo", "ce"):
+            raise ValueError(f"sampler must be 'bo' or 'ce', got {self.sampler!r}")
+        if not 0 <= self.seed_fraction <= 1:
+            raise ValueError(f"seed fraction must lie in [0, 1], got {self.seed_fraction}")
+        if not (self.ucb_c >= 0 and math.isfinite(self.ucb_c)):
+            raise ValueError(f"UCB constant must be finite and >= 0, got {self.ucb_c}")
+        if not (self.exploration >= 0 and math.isfinite(self.exploration)):
+            raise ValueError(f"exploration constant must be finite and >= 0, got {self.exploration}")
+        if self.bonus_points < 2 or self.ce_iterations < 1:
+            raise ValueError("bonus_points must be >= 2 and ce_iterations >= 1")
+        if not 0 < self.ce_elite_fraction <= 1 or not 0 < self.ce_smoothing <= 1:
+            raise ValueError("cross-entropy elite fraction and smoothing must lie in (0, 1]")
+
+    def seeding_size(self, k: int) -> int:
+        return math.floor(k * self.seed_fraction + 0.5)
+
+
+def cell_values(counts: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Q_j = w_j * (max_phi |phi| - |phi_j|): how far each cell lags the fullest one, weighted."""
+    c = np.asarray(counts, dtype=float)
+    values: np.ndarray = np.asarray(weights, dtype=float) * (c.max() - c)
+    return values
+
+
+def ucb_choice(counts: np.ndarray, attempts: np.ndarray, weights: np.ndarray, *, c: float) -> int:
+    """The next target cell: argmax_j Q_j / max Q + c * sqrt(ln t / N_j), t = sum N.
+
+    Cells never attempted come first (the one with the largest Q among them, then the lowest index);
+    dividing Q by its maximum keeps it in [0, 1] so the constant c has the same meaning whatever the
+    counts and weights.
+    """
+    q = cell_values(counts, weights)
+    n = np.asarray(attempts, dtype=float)
+    if q.shape != n.shape:
+        raise ValueError(f"counts and attempts differ in shape: {q.shape} vs {n.shape}")
+    top = float(q.max())
+    normalised = q / top if top > 0 else np.zeros_like(q)
+    untried = np.flatnonzero(n == 0)
+    if untried.size:
+        return int(untried[np.argmax(normalised[untried])])
+    score = normalised + c * np.sqrt(math.log(n.sum()) / n)
+    return int(np.argmax(score))
+
+
+class LearnerProbe:
+    """Runs the learner under proposed conditions and turns its episodes into samples."""
+
+    def __init__(
+        self, environment: Environment, policy: Policy, spec: Specification, *, bonus_points: int
+    ) -> None:
+        self.environment = environment
+        self.policy = policy
+        self.spec = spec
+        self.bonus_points = bonus_points
+        self.rollout_seconds = 0.0
+        self.episodes: list[Trajectory] = []
+
+    def run(
+        self,
+        conditions: Sequence[Conditions],
+        seeds: Sequence[int],
+        log_densities: Sequence[float],
+        origins: Sequence[str],
+    ) -> list[Sample]:
+        start = time.perf_counter()
+        episodes = rollouts(self.environment, self.policy, conditions, seeds)
+        self.rollout_seconds += time.perf_counter() - start
+        self.episodes.extend(episodes)
+        outcomes = classify(self.spec, episodes)
+        samples = []
+        for i, episode in enumerate(episodes):
+            stride = max(1, math.ceil(episode.length / self.bonus_points))
+            path = episode.path[::stride]
+            if (episode.length - 1) % stride:
+                path = np.concatenate([path, episode.path[-1:]])
+            samples.append(
+                Sample(
+                    conditions=dict(conditions[i]),
+                    seed=int(seeds[i]),
+                    cell=int(outcomes.cells[i]),
+                    robustness=outcomes.robustness[i],
+                    always=outcomes.always[i],
+                    cell_robustness=outcomes.cell_robustness[i],
+                    path=np.ascontiguousarray(path, dtype=np.float64),
+                    log_density=float(log_densities[i]),
+                    origin=origins[i],
+                )
+            )
+        return samples
+
+
+def _episode_seeds(rng: np.random.Generator, n: int) -> list[int]:
+    return [int(s) for s in rng.integers(0, 2**31 - 1, size=n)]
+
+
+def prior_pool(
+    probe: LearnerProbe, conditions: Sequence[dict[str, Value]], seeds: Sequence[int]
+) -> list[Sample]:
+    """The seeding part of a pool: prior draws given by the caller (shared between methods)."""
+    log_prior = prior_log_density(probe.environment.space)
+    return probe.run(conditions, seeds, [log_prior] * len(conditions), ["prior"] * len(conditions))
+
+
+@dataclass(frozen=True)
+class Pool:
+    """A method's sampling step: the samples in order and, for guided samples, the target each aimed at."""
+
+    samples: list[Sample]
+    attempts: dict[str, int]
+    sampler_seconds: float
+    rollout_seconds: float
+
+
+def _guided(
+    probe: LearnerProbe,
+    seeded: list[Sample],
+    n: int,
+    rng: np.random.Generator,
+    next_batch: Callable[[list[Sample], int], tuple[Target, int]],
+    sampler: GuidedSampler,
+) -> Pool:
+    samples = list(seeded)
+    attempts: dict[str, int] = {}
+    sampler_seconds = 0.0
+    before = probe.rollout_seconds
+    done = 0
+    while done < n:
+        target, size = next_batch(samples, done)
+        size = min(size, n - done)
+        start = time.perf_counter()
+        proposals = sampler.propose(target, samples, size)
+        sampler_seconds += time.perf_counter() - start
+        attempts[target.key] = attempts.get(target.key, 0) + size
+        samples.extend(
+            probe.run(
+                [p.conditions for p in proposals],
+                _episode_seeds(rng, size),
+                [p.log_density for p in proposals],
+                [p.origin for p in proposals],
+            )
+        )
+        done += size
+    return Pool(samples, attempts, sampler_seconds, probe.rollout_seconds - before)
+
+
+def ec_sampling(
+    probe: LearnerProbe,
+    seeded: list[Sample],
+    n: int,
+    *,
+    cell_weights: np.ndarray,
+    config: SamplingConfig,
+    rng: np.random.Generator,
+    seed: int,
+) -> Pool:
+    """Algorithm 2 after the seeding samples: n guided samples, each aimed at the cell UCB picks."""
+    n_cells = cell_weights.shape[0]
+    counts = np.bincount([s.cell for s in seeded], minlength=n_cells).astype(np.int64)
+    tries = np.zeros(n_cells, dtype=np.int64)
+    space = probe.environment.space
+    sampler: GuidedSampler = (
+        BayesianSampler(space, seed=seed, exploration=config.exploration)
+        if config.sampler == "bo"
+        else CrossEntropySampler(
+            space,
+            seed=seed,
+            exploration=config.exploration,
+            elite_fraction=config.ce_elite_fraction,
+            smoothing=config.ce_smoothing,
+        )
+    )
+
+    def next_target(samples: list[Sample], done: int) -> tuple[Target, int]:
+        # Count the outcome of the previous guided sample before choosing the next target.
+        if done:
+            counts[samples[-1].cell] += 1
+        cell = ucb_choice(counts, tries, cell_weights, c=config.ucb_c)
+        tries[cell] += 1
+        return Target("cell", cell), 1
+
+    return _guided(probe, seeded, n, rng, next_target, sampler)
+
+
+def falsification_sampling(
+    probe: LearnerProbe,
+    seeded: list[Sample],
+    n: int,
+    *,
+    config: SamplingConfig,
+    rng: np.random.Generator,
+    seed: int,
+) -> Pool:
+    """Single-specification baseline: n BO samples falsifying the conjunction of all properties."""
+    sampler = BayesianSampler(probe.environment.space, seed=seed, exploration=config.exploration)
+    target = Target("violate_all")
+    return _guided(probe, seeded, n, rng, lambda _samples, _done: (target, 1), sampler)
+
+
+def importance_sampling(
+    probe: LearnerProbe,
+    seeded: list[Sample],
+    n: int,
+    *,
+    n_properties: int,
+    config: SamplingConfig,
+    rng: np.random.Generator,
+    seed: int,
+) -> Pool:
+    """Individual-property baseline: n samples split equally over the properties; for each, adaptive
+    cross-entropy importance sampling of the falsification of G(p) in ``ce_iterations`` levels."""
+    sampler = CrossEntropySampler(
+        probe.environment.space,
+        seed=seed,
+        exploration=config.exploration,
+        elite_fraction=config.ce_elite_fraction,
+        smoothing=config.ce_smoothing,
+        importance=True,
+    )
+    shares = [n // n_properties + (1 if i < n % n_properties else 0) for i in range(n_properties)]
+    plan: list[tuple[Target, int]] = []
+    for i, share in enumerate(shares):
+        levels = min(config.ce_iterations, share)
+        plan.extend(
+            (Target("violate", i), share // levels + (1 if j < share % levels else 0)) for j in range(levels)
+        )
+    steps = iter(plan)
+    return _guided(probe, seeded, n, rng, lambda _samples, _done: next(steps), sampler)

@@ -1,0 +1,275 @@
+"""The public face of a checked spec: its properties, compiled monitors and batch evaluation.
+
+Formulas are lowered once per sampling period and the programs cached, so monitoring many traces
+costs one compile per distinct period; evaluation stacks the traces of one period into a padded batch
+and runs the numpy back end once per batch (``traces.collect`` does the grouping).
+"""
+
+from __future__ import annotations
+
+import difflib
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+
+import numpy as np
+import numpy.typing as npt
+
+from . import ast
+from .check import CheckedSpec, check
+from .errors import SpecNameError, SpecSyntaxError, SpecValueError
+from .monitor.offline import run, run_at_zero
+from .monitor.program import Program, lower
+from .parser import parse_module
+from .partition import Coverage, Partition
+from .source import Source, Span
+from .traces import Batch, collect
+from .unparse import unparse
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+
+
+@dataclass(frozen=True, slots=True)
+class Property:
+    """One property of a spec. ``formula`` is its canonical text (lets and constants inlined, sugar
+    such as ``implies`` rewritten, parameters at their values), ``node`` the same core formula as an
+    AST for other back ends, ``index`` its bit in partition cell indices."""
+
+    name: str
+    weight: float
+    formula: str
+    index: int
+    node: ast.Node = field(repr=False)
+    span: Span | None = field(default=None, repr=False, compare=False)
+
+
+def load_spec(path: str | os.PathLike[str], *, params: Mapping[str, float] | None = None) -> Spec:
+    """Reads, parses and checks a ``.spec`` file; ``params`` overrides its ``param`` declarations
+    (an unknown name is a ``SpecNameError``). File-system errors raise ``OSError``."""
+    name = os.fspath(path)
+    data = Path(name).read_bytes()
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SpecSyntaxError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", location=name) from None
+    return parse_spec(text, source=name, params=params)
+
+
+def parse_spec(text: str, *, source: str = "<string>", params: Mapping[str, float] | None = None) -> Spec:
+    """Parses and checks spec text; ``source`` names it in diagnostics."""
+    return Spec(check(parse_module(Source(source, text)), params=params))
+
+
+class Spec:
+    """A checked spec (build one with ``load_spec`` or ``parse_spec``)."""
+
+    __slots__ = ("_checked", "_programs", "_types", "constants", "params", "partition", "properties",
+                 "signals", "source")
+
+    def __init__(self, checked: CheckedSpec) -> None:
+        self._checked = checked
+        self.source: str = _source_name(checked.source)
+        self.signals: Mapping[str, ast.SignalType] = MappingProxyType(dict(checked.signals))
+        self.params: Mapping[str, float] = MappingProxyType(dict(checked.params))
+        self.constants: Mapping[str, float] = MappingProxyType(dict(checked.constants))
+        self.properties: tuple[Property, ...] = tuple(
+            Property(name=p.name, weight=float(p.weight), formula=unparse(p.formula), index=i, node=p.formula,
+                     span=p.span)
+            for i, p in enumerate(checked.properties))
+        self.partition = Partition(self.properties)
+        self._types = self._signal_types([p.node for p in self.properties])
+        self._programs: dict[float, Program] = {}
+
+    def __repr__(self) -> str:
+        names = ", ".join(p.name for p in self.properties)
+        return f"<Spec {self.source}: {names}>"
+
+    @property
+    def required_signals(self) -> tuple[str, ...]:
+        """The signals the properties read: a trace needs these and may hold anything else."""
+        return tuple(self._types)
+
+    def monitor(self, name: str) -> Monitor:
+        """The compiled monitor of one property."""
+        return Monitor(self, self.property(name))
+
+    def program(self, *, period: float = 1.0) -> Program:
+        """All properties compiled for traces sampled every ``period`` time units (cached), in
+        property order: the input of every back end."""
+        program = self._programs.get(period)
+        if program is None:
+            program = self._programs[period] = lower([p.node for p in self.properties], period=period)
+        return program
+
+    def _signal_types(self, nodes: list[ast.Node]) -> dict[str, ast.SignalType]:
+        used: set[str] = set()
+        for node in nodes:
+            _collect_names(node, used)
+        return {name: self.signals[name] for name in sorted(used)}
+
+    def evaluate(self, traces: object) -> Evaluation:
+        """Every property at time 0 of every trace, and each trace's partition cell.
+
+        ``traces`` is one trace (a mapping of signal name to 1-D array, with an optional ``time``
+        column), a sequence of traces (of any lengths and sampling periods), a ``TraceSet`` from
+        ``read_traces``, or a mapping of signal name to ``(N, T)`` array with a ``lengths`` vector.
+        Bad traces raise ``TraceError``."""
+        count, batches = collect(traces, signals=self._types)
+        width = len(self.properties)
+        robustness = np.zeros((count, width))
+        satisfied = np.zeros((count, width), dtype=bool)
+        lengths = np.zeros(count, dtype=np.int64)
+        periods = np.ones(count)
+        for batch in batches:
+            lengths[batch.rows] = batch.lengths
+            periods[batch.rows] = batch.period
+            if width:
+                r, s = run_at_zero(self._compiled(batch), batch.signals, batch.lengths)
+                robustness[batch.rows] = r
+                satisfied[batch.rows] = s
+        return Evaluation(properties=tuple(p.name for p in self.properties), robustness=robustness,
+                          satisfied=satisfied, cells=self.partition.classify(satisfied), lengths=lengths,
+                          periods=periods, partition=self.partition)
+
+    def _compiled(self, batch: Batch) -> Program:
+        try:
+            return self.program(period=batch.period)
+        except SpecValueError as exc:
+            raise _with_trace(exc, batch) from None
+
+    # Last in the class body: from here on, 'property' in this scope is this method, not the builtin.
+    def property(self, name: str) -> Property:
+        """The property called ``name``; an unknown name is a ``SpecNameError`` with a suggestion."""
+        for p in self.properties:
+            if p.name == name:
+                return p
+        names = [p.name for p in self.properties]
+        close = difflib.get_close_matches(name, names, n=1)
+        if close:
+            hint = f"did you mean {close[0]!r}?"
+        else:
+            hint = f"the properties are {', '.join(names)}" if names else "the spec has no properties"
+        raise SpecNameError(f"unknown property {name!r}", hint=hint, location=self.source)
+
+
+def _with_trace(exc: SpecValueError, batch: Batch) -> SpecValueError:
+    """A bound that is not a multiple of a trace's period is the spec's error (it carries the bound's
+    span); the hint adds which trace has that period."""
+    extra = f"{batch.names[0]} is sampled every {batch.period:g}"
+    return SpecValueError(exc.message, span=exc.span, hint=f"{exc.hint}; {extra}" if exc.hint else extra,
+                          location=exc.location)
+
+
+class Monitor:
+    """One property compiled for single traces: robustness and verdicts at every sample."""
+
+    __slots__ = ("_programs", "_spec", "_types", "property")
+
+    def __init__(self, spec: Spec, prop: Property) -> None:
+        self._spec = spec
+        self.property = prop
+        self._types = spec._signal_types([prop.node])
+        self._programs: dict[float, Program] = {}
+
+    @property
+    def name(self) -> str:
+        return self.property.name
+
+    @property
+    def weight(self) -> float:
+        return self.property.weight
+
+    @property
+    def formula(self) -> str:
+        return self.property.formula
+
+    @property
+    def signals(self) -> tuple[str, ...]:
+        """The signals the formula reads: a trace needs these (and may hold anything else)."""
+        return tuple(self._types)
+
+    def __repr__(self) -> str:
+        return f"<Monitor {self.name}: {self.formula}>"
+
+    def program(self, *, period: float = 1.0) -> Program:
+        """The formula compiled for traces sampled every ``period`` time units (cached)."""
+        program = self._programs.get(period)
+        if program is None:
+            program = self._programs[period] = lower([self.property.node], period=period)
+        return program
+
+    def _run(self, trace: object) -> tuple[FloatArray, BoolArray]:
+        if not isinstance(trace, Mapping):
+            raise TypeError(f"expected one trace (a mapping of signal name to 1-D array), got "
+                            f"{type(trace).__name__}; use Spec.evaluate for batches")
+        count, batches = collect(trace, signals=self._types)
+        if count != 1:
+            raise TypeError("expected one trace, got a batch of columns; use Spec.evaluate for batches")
+        (batch,) = batches
+        try:
+            program = self.program(period=batch.period)
+        except SpecValueError as exc:
+            raise _with_trace(exc, batch) from None
+        result = run(program, batch.signals, batch.lengths)
+        length = int(batch.lengths[0])
+        return result.robustness[0][0, :length], result.satisfied[0][0, :length]
+
+    def robustness(self, trace: Mapping[str, npt.ArrayLike]) -> FloatArray:
+        """Robustness at every sample (T,), with rtamt's offline conventions."""
+        return self._run(trace)[0]
+
+    def satisfied(self, trace: Mapping[str, npt.ArrayLike]) -> BoolArray:
+        """The Boolean verdict at every sample (T,), computed exactly (not from robustness)."""
+        return self._run(trace)[1]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Evaluation:
+    """Verdicts of N traces on l properties, at time 0.
+
+    ``robustness`` (N, l) float64; ``satisfied`` (N, l) bool; ``cells`` (N,) each trace's partition
+    cell (bit i set iff property i holds; int64, or Python ints for l > 62); ``lengths`` (N,) samples
+    per trace; ``periods`` (N,) each trace's sampling period. Columns follow ``properties``."""
+
+    properties: tuple[str, ...]
+    robustness: FloatArray
+    satisfied: BoolArray
+    cells: np.ndarray
+    lengths: npt.NDArray[np.int64]
+    periods: FloatArray
+    partition: Partition = field(repr=False)
+
+    def __post_init__(self) -> None:
+        for array in (self.robustness, self.satisfied, self.cells, self.lengths, self.periods):
+            array.setflags(write=False)
+
+    def __len__(self) -> int:
+        return len(self.cells)
+
+    def coverage(self, *, min_per_cell: int = 0) -> Coverage:
+        """How these traces spread over the partition's cells."""
+        return self.partition.coverage(self.cells, min_per_cell=min_per_cell)
+
+
+def _source_name(source: object) -> str:
+    return source.name if isinstance(source, Source) else str(source)
+
+
+def _collect_names(node: ast.Node, into: set[str]) -> None:
+    match node:
+        case ast.Name(id=name):
+            into.add(name)
+        case ast.Num() | ast.BoolLit():
+            pass
+        case ast.Neg(operand=a) | ast.Not(operand=a) | ast.Step(operand=a) | ast.Temporal(operand=a):
+            _collect_names(a, into)
+        case ast.BinOp(left=a, right=b) | ast.Compare(left=a, right=b) | ast.Logic(left=a, right=b) \
+                | ast.TemporalBinary(left=a, right=b):
+            _collect_names(a, into)
+            _collect_names(b, into)
+        case ast.Call(args=args):
+            for a in args:
+                _collect_names(a, into)

@@ -1,0 +1,1 @@
+"""Test support for sgda-spec and code built on it: Hypothesis strategies in ``strategies``."""

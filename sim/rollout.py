@@ -1,0 +1,286 @@
+"""Episodes: rolling out an expert or a learned policy, one at a time or many in lock step.
+
+Row k of every array describes the world after k control steps: its signals, the learner's observation,
+the clean action the controller chose there (`labels`) and the action executed from there (`actions`,
+the label plus any injected noise, clipped). The last row is the terminal state; nothing is executed
+from it, so its executed action repeats the one before (the controls are still as they were).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from sim.conditions import Conditions
+from sim.experts import Expert, make_expert
+from sim.world import DT, MAX_STEPS, OBS_DIM, OUTCOMES, Outcome, World
+
+SIGNAL_NAMES = (
+    "time",
+    "ego_x",
+    "ego_y",
+    "ego_heading",
+    "speed",
+    "accel",
+    "throttle",
+    "brake",
+    "steer",
+    "ado_x",
+    "ado_y",
+    "ado_speed",
+    "ado_visible",
+    "gap",
+    "collided",
+    "ado_heading",
+)
+"""Recorded every control step. Headings are radians, unwrapped (continuous); ado_visible and collided
+are 0/1; gap is the signed clearance between the two cars' boxes (<= 0 in contact)."""
+ACTION_NAMES = ("throttle", "brake", "steer")
+ACTION_QUANTUM = 2.0**-20
+"""A policy's actions are rounded to this grid before use. A float64 policy evaluated on a batch can
+differ from itself on a single row in the last bits (BLAS picks kernels by shape); rounding absorbs
+that, so a learner's rollout does not depend on which other episodes share its batch. (A float32
+policy differs by up to 1e-6, which rounding cannot absorb: evaluate learners in float64.)"""
+NOISE_TIME_CONSTANT = 0.5
+"""s; correlation time of the Ornstein-Uhlenbeck action noise."""
+
+Policy = Callable[[np.ndarray], ArrayLike]
+"""A batch policy: observations (B, OBS_DIM) float64 -> actions (B, 3) [throttle, brake, steer]."""
+Controller = Expert | Callable[[np.ndarray], ArrayLike]
+"""An expert (which sees the world) or a per-step policy: observation (OBS_DIM,) -> action (3,)."""
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Episode:
+    """One recorded episode. T is the number of rows (control steps recorded, terminal state included).
+
+    signals: name -> (T,) float64, see SIGNAL_NAMES.
+    observations: (T, OBS_DIM) float64, see OBSERVATION_NAMES.
+    actions: (T, 3) float64, executed [throttle, brake, steer].
+    labels: (T, 3) float64, the controller's clean action: the expert's where an expert drove (the
+        behaviour-cloning target), the policy's own otherwise.
+    expert: the expert's name, or None for a learned policy.
+    """
+
+    conditions: Conditions
+    expert: str | None
+    seed: int
+    signals: dict[str, np.ndarray]
+    observations: np.ndarray
+    actions: np.ndarray
+    labels: np.ndarray
+    outcome: Outcome
+
+    def __post_init__(self) -> None:
+        steps = self.observations.shape[0] if self.observations.ndim == 2 else -1
+        if steps < 1 or self.observations.shape != (steps, OBS_DIM):
+            raise ValueError(f"observations must have shape (T, {OBS_DIM}), got {self.observations.shape}")
+        for name, array in (("actions", self.actions), ("labels", self.labels)):
+            if array.shape != (steps, 3):
+                raise ValueError(f"{name} must have shape ({steps}, 3), got {array.shape}")
+        missing = [name for name in SIGNAL_NAMES if name not in self.signals]
+        if missing:
+            raise ValueError(f"signals missing {missing}")
+        for name, array in self.signals.items():
+            if array.shape != (steps,):
+                raise ValueError(f"signal {name!r} must have shape ({steps},), got {array.shape}")
+        if self.outcome not in OUTCOMES:
+            raise ValueError(f"outcome must be one of {OUTCOMES}, got {self.outcome!r}")
+
+    @property
+    def steps(self) -> int:
+        return int(self.observations.shape[0])
+
+
+class _Run:
+    """One episode in progress: its world, its controller's memory, its preallocated records."""
+
+    def __init__(
+        self,
+        conditions: Conditions,
+        *,
+        seed: int,
+        expert: Expert | None,
+        steer_expert: Expert | None,
+        action_noise: float | None,
+        max_steps: int,
+    ) -> None:
+        if max_steps < 1:
+            raise ValueError(f"max_steps must be at least 1, got {max_steps}")
+        self.world = World(conditions, seed=seed, max_steps=max_steps)
+        self.expert = expert
+        self.steer_expert = steer_expert
+        for driver in (expert, steer_expert):
+            if driver is not None:
+                driver.reset(self.world)
+        self.max_steps = max_steps
+        self.k = 0
+        self.observations = np.empty((max_steps, OBS_DIM))
+        self.signals = np.empty((max_steps, len(SIGNAL_NAMES)))
+        self.labels = np.empty((max_steps, 3))
+        self.actions = np.empty((max_steps, 3))
+        self._noise = _ou_noise(seed, max_steps, action_noise)
+
+    def observe(self) -> np.ndarray:
+        row = self.observations[self.k]
+        self.world.observe(row)
+        return row
+
+    def advance(self, throttle: float, brake: float, steer: float) -> bool:
+        """Records the current row with the chosen (clean) action and, unless the episode is over,
+        executes it. Returns whether the episode goes on."""
+        k, world = self.k, self.world
+        if self.expert is not None:
+            throttle, brake, steer = self.expert.act(world)
+        elif self.steer_expert is not None:
+            steer = self.steer_expert.act(world)[2]
+        self.labels[k] = (throttle, brake, steer)
+        done = world.outcome is not None or k == self.max_steps - 1
+        if done:
+            executed = (throttle, brake, steer) if k == 0 else tuple(self.actions[k - 1])
+        elif self._noise is not None:
+            pedal, turn = self._noise[k]
+            push = throttle - brake + pedal
+            executed = (min(max(push, 0.0), 1.0), min(max(-push, 0.0), 1.0), min(max(steer + turn, -1.0), 1.0))
+        else:
+            executed = (min(max(throttle, 0.0), 1.0), min(max(brake, 0.0), 1.0), min(max(steer, -1.0), 1.0))
+        self.actions[k] = executed
+        self.signals[k] = (
+            world.time,
+            world.x,
+            world.y,
+            world.heading,
+            world.speed,
+            world.accel,
+            *executed,
+            world.ado_x,
+            world.ado_y,
+            world.ado_speed,
+            float(world.visible),
+            world.gap,
+            float(world.collided),
+            world.ado_heading,
+        )
+        if done:
+            return False
+        world.step(*executed)
+        self.k = k + 1
+        return True
+
+    def episode(self) -> Episode:
+        steps = self.k + 1
+        signals = self.signals[:steps]
+        return Episode(
+            conditions=self.world.conditions,
+            expert=self.expert.name if self.expert is not None else None,
+            seed=self.world.seed,
+            signals={name: signals[:, i].copy() for i, name in enumerate(SIGNAL_NAMES)},
+            observations=self.observations[:steps].copy(),
+            actions=self.actions[:steps].copy(),
+            labels=self.labels[:steps].copy(),
+            outcome=self.world.outcome or "timeout",
+        )
+
+
+def _ou_noise(seed: int, steps: int, scale: float | None) -> list[list[float]] | None:
+    """Ornstein-Uhlenbeck noise (steps, 2) for the pedal (throttle - brake) and the steer, stationary
+    with standard deviation `scale`, from a stream of its own seeded by the episode's seed."""
+    if scale is None or scale == 0.0:
+        return None
+    if not (math.isfinite(scale) and scale > 0.0):
+        raise ValueError(f"action_noise must be a positive number, got {scale!r}")
+    decay = math.exp(-DT / NOISE_TIME_CONSTANT)
+    kick = scale * math.sqrt(1.0 - decay * decay)
+    draws = np.random.default_rng(np.random.SeedSequence([seed, 1])).standard_normal((steps, 2))
+    noise = np.empty((steps, 2))
+    noise[0] = scale * draws[0]
+    for k in range(1, steps):
+        noise[k] = decay * noise[k - 1] + kick * draws[k]
+    return noise.tolist()  # type: ignore[no-any-return]
+
+
+def _quantize(actions: np.ndarray) -> np.ndarray:
+    return np.rint(actions * (1.0 / ACTION_QUANTUM)) * ACTION_QUANTUM
+
+
+def _policy_actions(policy: Callable[[np.ndarray], ArrayLike], obs: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    actions = np.asarray(policy(obs), dtype=np.float64)
+    if actions.shape != shape:
+        raise ValueError(f"policy returned actions of shape {actions.shape}; expected {shape}")
+    if not np.all(np.isfinite(actions)):
+        raise ValueError("policy returned non-finite actions")
+    return _quantize(actions)
+
+
+def _steerer(steer_expert: str | None) -> Expert | None:
+    return None if steer_expert is None else make_expert(steer_expert)
+
+
+def rollout(
+    controller: Controller,
+    conditions: Conditions,
+    *,
+    seed: int,
+    action_noise: float | None = None,
+    steer_expert: str | None = None,
+    max_steps: int = MAX_STEPS,
+) -> Episode:
+    """Runs one episode. `controller` is an expert from make_expert (it sees the world) or a policy
+    observation (OBS_DIM,) -> action (3,). `action_noise` (standard deviation, in action units) adds
+    correlated noise to the executed action, keeping the clean action as the label. With `steer_expert`
+    (a policy only), that expert's steer replaces the policy's."""
+    if isinstance(controller, Expert):
+        if steer_expert is not None:
+            raise ValueError("steer_expert applies to a policy, not to an expert")
+        run = _Run(
+            conditions, seed=seed, expert=controller, steer_expert=None, action_noise=action_noise, max_steps=max_steps
+        )
+        run.observe()
+        while run.advance(0.0, 0.0, 0.0):
+            run.observe()
+        return run.episode()
+    run = _Run(
+        conditions,
+        seed=seed,
+        expert=None,
+        steer_expert=_steerer(steer_expert),
+        action_noise=action_noise,
+        max_steps=max_steps,
+    )
+    while True:
+        throttle, brake, steer = _policy_actions(controller, run.observe(), (3,)).tolist()
+        if not run.advance(throttle, brake, steer):
+            return run.episode()
+
+
+def rollout_batch(
+    policy: Policy,
+    conditions_seq: Sequence[Conditions],
+    *,
+    seeds: Sequence[int],
+    steer_expert: str | None = None,
+    action_noise: float | None = None,
+    max_steps: int = MAX_STEPS,
+) -> list[Episode]:
+    """Runs one episode per conditions in lock step, calling `policy` once per control step on the
+    observations of the episodes still running (B, OBS_DIM) -> (B, 3). Each episode is the same as
+    rollout() of the policy on its row alone, whatever the batch (see ACTION_QUANTUM)."""
+    if len(seeds) != len(conditions_seq):
+        raise ValueError(f"got {len(conditions_seq)} conditions but {len(seeds)} seeds")
+    runs = [
+        _Run(c, seed=s, expert=None, steer_expert=_steerer(steer_expert), action_noise=action_noise, max_steps=max_steps)
+        for c, s in zip(conditions_seq, seeds, strict=True)
+    ]
+    batch = np.empty((len(runs), OBS_DIM))
+    active = runs
+    while active:
+        n = len(active)
+        for j, run in enumerate(active):
+            batch[j] = run.observe()
+        actions = _policy_actions(policy, batch[:n], (n, 3)).tolist()
+        active = [run for run, action in zip(active, actions, strict=True) if run.advance(*action)]
+    return [run.episode() for run in runs]

@@ -1,0 +1,2 @@
+signal speed: float
+const limit = speed * 2

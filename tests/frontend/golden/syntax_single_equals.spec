@@ -1,0 +1,2 @@
+signal gear: int
+property in_first: always (gear = 1)

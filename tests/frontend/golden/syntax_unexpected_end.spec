@@ -1,0 +1,3 @@
+signal gap: float
+property avoid_collisions:
+    always (gap >

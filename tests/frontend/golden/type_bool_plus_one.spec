@@ -1,0 +1,2 @@
+signal braking: bool
+property odd: always (braking + 1 > 1)

@@ -1,0 +1,2 @@
+signal speed: float
+property moving: eventually speed

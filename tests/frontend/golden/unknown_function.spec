@@ -1,0 +1,2 @@
+signal heading: float
+property straight: always (sin(heading) < 0.1)

@@ -1,0 +1,3 @@
+signal speed: float
+property fast:
+    always (sped > 3)
