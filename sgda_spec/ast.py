@@ -29,14 +29,10 @@ SignalType = Literal["float", "int", "bool"]
 PAST_OPS = frozenset({"historically", "once", "since", "prev", "rise", "fall"})
 
 
-def _span() -> Span | None:
-    return field(default=None, compare=False, repr=False)  # type: ignore[return-value]
-
-
 @dataclass(frozen=True, slots=True)
 class Num:
     value: float
-    span: Span | None = _span()
+    span: Span | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,13 +40,13 @@ class Name:
     """A reference to a signal, const, param or let; after desugaring, to a signal only."""
 
     id: str
-    span: Span | None = _span()
+    span: Span | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)
 class Neg:
     operand: Node
-    span: Span | None = _span()
+    span: Span | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,20 +54,20 @@ class BinOp:
     op: ArithOp
     left: Node
     right: Node
-    span: Span | None = _span()
+    span: Span | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)
 class Call:
     func: FuncName
     args: tuple[Node, ...]
-    span: Span | None = _span()
+    span: Span | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)
 class BoolLit:
     value: bool
-    span: Span | None = _span()
+    span: Span | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -79,13 +75,13 @@ class Compare:
     op: CompareOp
     left: Node
     right: Node
-    span: Span | None = _span()
+    span: Span | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)
 class Not:
     operand: Node
-    span: Span | None = _span()
+    span: Span | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,7 +89,7 @@ class Logic:
     op: LogicOp
     left: Node
     right: Node
-    span: Span | None = _span()
+    span: Span | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -103,7 +99,7 @@ class Interval:
 
     lo: Node
     hi: Node | None
-    span: Span | None = _span()
+    span: Span | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,7 +109,7 @@ class Temporal:
     op: TemporalOp
     interval: Interval | None
     operand: Node
-    span: Span | None = _span()
+    span: Span | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -122,7 +118,7 @@ class TemporalBinary:
     interval: Interval | None
     left: Node
     right: Node
-    span: Span | None = _span()
+    span: Span | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -131,7 +127,7 @@ class Step:
 
     op: StepOp
     operand: Node
-    span: Span | None = _span()
+    span: Span | None = field(default=None, compare=False, repr=False)
 
 
 Node = (Num | Name | Neg | BinOp | Call | BoolLit | Compare | Not | Logic | Temporal | TemporalBinary
@@ -140,34 +136,37 @@ Node = (Num | Name | Neg | BinOp | Call | BoolLit | Compare | Not | Logic | Temp
 
 @dataclass(frozen=True, slots=True)
 class SignalDecl:
+    """Declarations carry ``name_span``, the name alone, for errors about the name."""
+
+
     name: str
     type: SignalType
-    span: Span | None = _span()
-    name_span: Span | None = _span()  # the declared name alone, for errors about the name
+    span: Span | None = field(default=None, compare=False, repr=False)
+    name_span: Span | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)
 class ConstDecl:
     name: str
     value: Node
-    span: Span | None = _span()
-    name_span: Span | None = _span()  # the declared name alone, for errors about the name
+    span: Span | None = field(default=None, compare=False, repr=False)
+    name_span: Span | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)
 class ParamDecl:
     name: str
     value: Node
-    span: Span | None = _span()
-    name_span: Span | None = _span()  # the declared name alone, for errors about the name
+    span: Span | None = field(default=None, compare=False, repr=False)
+    name_span: Span | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)
 class LetDecl:
     name: str
     body: Node
-    span: Span | None = _span()
-    name_span: Span | None = _span()  # the declared name alone, for errors about the name
+    span: Span | None = field(default=None, compare=False, repr=False)
+    name_span: Span | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -175,8 +174,8 @@ class PropertyDecl:
     name: str
     weight: Node | None
     body: Node
-    span: Span | None = _span()
-    name_span: Span | None = _span()  # the declared name alone, for errors about the name
+    span: Span | None = field(default=None, compare=False, repr=False)
+    name_span: Span | None = field(default=None, compare=False, repr=False)
 
 
 Decl = SignalDecl | ConstDecl | ParamDecl | LetDecl | PropertyDecl
@@ -185,4 +184,4 @@ Decl = SignalDecl | ConstDecl | ParamDecl | LetDecl | PropertyDecl
 @dataclass(frozen=True, slots=True)
 class Module:
     decls: tuple[Decl, ...]
-    span: Span | None = _span()
+    span: Span | None = field(default=None, compare=False, repr=False)

@@ -3,20 +3,21 @@ property formulas are in the core subset (``desugar.py``) with every name a sign
 
 Declarations may come in any order. One namespace holds every declared name. Types are two kinds,
 numbers and formulas: float and int signals, consts and params are numbers; a bool signal is a
-formula (``p`` means ``p > 0.5``); a ``let`` has the kind of its body.
+formula (``p`` means ``p > 0.5``) that may also be compared with a number (``p == 1``), but takes
+no part in arithmetic; a ``let`` has the kind of its body.
 """
 
 from __future__ import annotations
 
-import difflib
 import math
 import numbers
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, TypeGuard
 
 from . import ast, desugar
 from .errors import SpecNameError, SpecTypeError, SpecValueError
+from .parser import MAX_DEPTH, did_you_mean
 from .source import Source, Span
 from .unparse import format_number, unparse
 
@@ -91,6 +92,7 @@ class _Checker:
         self.let_decls: dict[str, ast.LetDecl] = {}
         self.declared: dict[str, ast.Decl] = {}
         self.values: dict[str, float] = {}  # evaluated consts and params
+        self.overrides: dict[str, float] = {}  # param values set from outside the spec
         self.lets: dict[str, tuple[Kind, ast.Node]] = {}  # resolved lets: kind and core body
         self.resolving: list[str] = []  # names under evaluation, for cycle paths
 
@@ -160,7 +162,7 @@ class _Checker:
             if not math.isfinite(number):
                 raise SpecValueError(f"param '{name}' must be finite, got {number!r}",
                                      location=self.source.name)
-            self.values[name] = number
+            self.overrides[name] = number
 
     def value_of(self, name: str) -> float:
         """The value of a const or param, evaluating its declaration (and what it uses) once."""
@@ -168,9 +170,10 @@ class _Checker:
             return self.values[name]
         decl = self.numbers[name]
         with self.resolve(name):
+            # An overridden param's own value is still checked: the spec must stand on its own.
             value = self.constant(decl.value, f"{_KIND_OF_DECL[type(decl)]} '{name}'")
-        self.values[name] = value
-        return value
+        self.values[name] = self.overrides.get(name, value)
+        return self.values[name]
 
     def let(self, name: str) -> tuple[Kind, ast.Node]:
         """A let's kind and core body."""
@@ -179,7 +182,7 @@ class _Checker:
         decl = self.let_decls[name]
         with self.resolve(name):
             kind = self.kind(decl.body)
-            resolved = (kind, self.core(decl.body))
+            resolved = (kind, self.core(decl.body, decl))
         self.lets[name] = resolved
         return resolved
 
@@ -203,7 +206,7 @@ class _Checker:
                     f"weight {format_number(weight)} of property '{decl.name}' is outside (0, 1)",
                     span=decl.weight.span or decl.span,
                     hint="a weight is a probability strictly between 0 and 1; leave it out for 0.5")
-        return CheckedProperty(decl.name, weight, self.core(decl.body), span=decl.span)
+        return CheckedProperty(decl.name, weight, self.core(decl.body, decl), span=decl.span)
 
     # --- kinds --------------------------------------------------------------------------------------
 
@@ -228,8 +231,11 @@ class _Checker:
                     self.expect_number(arg, f"{func} needs numbers")
                 return "number"
             case ast.Compare(op=op, left=a, right=b):
-                self.expect_number(a, f"'{op}' compares numbers")
-                self.expect_number(b, f"'{op}' compares numbers")
+                for operand in (a, b):
+                    # A bool signal's samples are numbers (0 or 1) to compare, which is also how the
+                    # core form of `p` reads: `p > 0.5`.
+                    if not self.is_bool_signal(operand):
+                        self.expect_number(operand, f"'{op}' compares numbers")
                 return "formula"
             case ast.Not(operand=a):
                 self.expect_formula(a, "'not' needs a formula")
@@ -269,18 +275,21 @@ class _Checker:
             return SpecNameError(f"property '{name}' cannot be used inside a formula", span=node.span,
                                  hint="share the formula through a 'let' and use that in both places")
         known = [*self.signals, *self.values, *self.numbers, *self.lets, *self.let_decls]
-        hint = _glued_prefix_hint(name, known) or _did_you_mean(name, known)
+        hint = _glued_prefix_hint(name, known) or did_you_mean(name, known)
         if name == TIME_COLUMN:
             hint = f"'{TIME_COLUMN}' is the trace's time column; interval bounds are measured in it"
         elif name == "inf":
             hint = "'inf' is only the unbounded end of an interval, as in [0:inf]"
         return SpecNameError(f"unknown name '{name}'", span=node.span, hint=hint)
 
+    def is_bool_signal(self, node: ast.Node) -> TypeGuard[ast.Name]:
+        return isinstance(node, ast.Name) and self.signals.get(node.id) == "bool"
+
     def expect_number(self, node: ast.Node, context: str) -> None:
         if self.kind(node) == "number":
             return
         hint = None
-        if isinstance(node, ast.Name) and self.signals.get(node.id) == "bool":
+        if self.is_bool_signal(node):
             hint = (f"a bool signal is a formula (true where it is above 0.5); "
                     f"use it with not/and/or, e.g. 'not {node.id}'")
         raise self.mismatch(node, context, hint)
@@ -298,7 +307,8 @@ class _Checker:
     def what(self, node: ast.Node) -> str:
         if isinstance(node, ast.Name):
             if node.id in self.signals:
-                return f"a {self.signals[node.id]} signal"
+                signal_type = self.signals[node.id]
+                return f"{'an' if signal_type == 'int' else 'a'} {signal_type} signal"
             decl = self.declared.get(node.id)
             if decl is not None:
                 return f"a {_KIND_OF_DECL[type(decl)]} ({self.kind(node)})"
@@ -322,14 +332,19 @@ class _Checker:
             if name.id in self.signals:
                 raise SpecTypeError(f"{what} must be a constant; it uses signal '{name.id}'", span=name.span,
                                     hint=_CONSTANT_HINT)
+            if name.id in self.lets or name.id in self.let_decls:
+                signal = next(_names(self.let(name.id)[1]), None)
+                if signal is not None:
+                    raise SpecTypeError(f"{what} must be a constant; it uses let '{name.id}', which "
+                                        f"depends on signal '{signal.id}'", span=name.span,
+                                        hint=_CONSTANT_HINT)
         core = self.core(node)
         try:
             value = desugar.constant_value(core)
         except (ArithmeticError, ValueError) as exc:
             raise SpecValueError(f"{what} cannot be computed: {_math_reason(exc)}", span=node.span) from None
-        if value is None:  # a let whose body mentions a signal
-            raise SpecTypeError(f"{what} must be a constant; '{self.text(node)}' depends on signals",
-                                span=node.span, hint=_CONSTANT_HINT)
+        if value is None:
+            raise TypeError(f"a checked constant did not fold to a number: {core!r}")
         if not math.isfinite(value):
             raise SpecValueError(f"{what} is not finite ({value!r})", span=node.span)
         return value
@@ -352,8 +367,8 @@ class _Checker:
                                  hint=f"write the smaller bound first: "
                                       f"[{format_number(hi)}:{format_number(lo)}]")
 
-    def core(self, node: ast.Node) -> ast.Node:
-        """The desugared form of a checked node."""
+    def core(self, node: ast.Node, decl: ast.Decl | None = None) -> ast.Node:
+        """The desugared form of a checked node (of ``decl``'s formula, whose depth is limited)."""
         for name in _names(node):
             if name.id in self.numbers:
                 self.value_of(name.id)
@@ -361,7 +376,15 @@ class _Checker:
                 self.let(name.id)
         bools = frozenset(name for name, t in self.signals.items() if t == "bool")
         lets = {name: body for name, (_, body) in self.lets.items()}
-        return desugar.desugar(node, numbers=self.values, lets=lets, bool_signals=bools)
+        result = desugar.desugar(node, numbers=self.values, lets=lets, bool_signals=bools)
+        depth = _depth(result)
+        if depth > MAX_DEPTH:
+            what = "the formula" if decl is None else f"{_KIND_OF_DECL[type(decl)]} '{decl.name}'"
+            raise SpecValueError(
+                f"{what} nests {depth} operators deep once lets are inlined; the limit is {MAX_DEPTH}",
+                span=(decl.name_span or decl.span) if decl is not None else node.span,
+                hint="group long chains into balanced parts: (a and b) and (c and d)")
+        return result
 
 
 class _Resolving:
@@ -378,43 +401,52 @@ class _Resolving:
         self.stack.pop()
 
 
-def _names(node: ast.Node) -> Iterator[ast.Name]:
+def _children(node: ast.Node) -> tuple[ast.Node, ...]:
+    """Operands and interval bounds, in source order."""
     match node:
-        case ast.Name():
-            yield node
-        case ast.Num() | ast.BoolLit():
-            pass
         case ast.Neg(operand=a) | ast.Not(operand=a) | ast.Step(operand=a):
-            yield from _names(a)
+            return (a,)
         case ast.BinOp(left=a, right=b) | ast.Compare(left=a, right=b) | ast.Logic(left=a, right=b):
-            yield from _names(a)
-            yield from _names(b)
+            return (a, b)
         case ast.Call(args=args):
-            for arg in args:
-                yield from _names(arg)
+            return args
         case ast.Temporal(interval=interval, operand=a):
-            yield from _interval_names(interval)
-            yield from _names(a)
+            return (*_bounds(interval), a)
         case ast.TemporalBinary(interval=interval, left=a, right=b):
-            yield from _interval_names(interval)
-            yield from _names(a)
-            yield from _names(b)
+            return (*_bounds(interval), a, b)
+    return ()
 
 
-def _interval_names(interval: ast.Interval | None) -> Iterator[ast.Name]:
-    if interval is not None:
-        yield from _names(interval.lo)
-        if interval.hi is not None:
-            yield from _names(interval.hi)
+def _bounds(interval: ast.Interval | None) -> tuple[ast.Node, ...]:
+    if interval is None:
+        return ()
+    return (interval.lo,) if interval.hi is None else (interval.lo, interval.hi)
+
+
+# Walks without recursion: inlined lets can make core formulas deeper than any text the parser
+# accepted.
+
+def _names(node: ast.Node) -> Iterator[ast.Name]:
+    stack = [node]
+    while stack:
+        current = stack.pop()
+        if isinstance(current, ast.Name):
+            yield current
+        stack.extend(reversed(_children(current)))
+
+
+def _depth(node: ast.Node) -> int:
+    deepest = 0
+    stack = [(node, 1)]
+    while stack:
+        current, depth = stack.pop()
+        deepest = max(deepest, depth)
+        stack.extend((child, depth + 1) for child in _children(current))
+    return deepest
 
 
 def _core_kind(node: ast.Node) -> Kind:
     return "formula" if isinstance(node, _FORMULA_NODES) else "number"
-
-
-def _did_you_mean(name: str, choices: list[str]) -> str | None:
-    close = difflib.get_close_matches(name, choices, n=1)
-    return f"did you mean '{close[0]}'?" if close else None
 
 
 # Prefix operators whose short or long spelling, glued to a name, makes one longer name (`Gx`).
@@ -433,7 +465,7 @@ def _glued_prefix_hint(name: str, known: list[str]) -> str | None:
 def _params_hint(name: str, params: list[str]) -> str:
     if not params:
         return "this spec declares no params"
-    close = _did_you_mean(name, params)
+    close = did_you_mean(name, params)
     listing = "the params are " + ", ".join(params)
     return f"{close} ({listing})" if close else listing
 

@@ -6,6 +6,16 @@ A plugin is imported only when its subcommand runs, so a missing or broken plugi
 ``simulate``, ``render`` and ``experiment`` need pymunk and torch) never slows down or breaks
 ``check``.
 
+``check`` prints the properties (bit, name, weight, canonical formula) and the cell table (index,
+weight, label). With traces, the properties table adds how many traces satisfy each property, and
+each cell row gives its count, fraction, weight, target and status: the target is
+``max(weight * traces, --min-per-cell)``, the share of the traces the cell would hold if they were
+spread in proportion to the weights, raised to the floor; the status is ``empty`` (no traces),
+``short`` (fewer than ``--min-per-cell``: the exit status becomes 1), ``under`` (fewer than the
+target: advisory, since a weight-proportional share is missed by sampling noise about half the time)
+or ``ok``. Partitions of more than ``MAX_LISTED_CELLS`` cells list only the cells that hold traces.
+``--json`` prints the same content as one JSON document.
+
 Exit status: 0 success; 1 ``check --min-per-cell N`` found a cell with fewer than N traces; 2 bad
 input or usage (the message names the file, line and column, or the trace, signal and sample); 3 an
 internal error (a bug: please report it; ``SGDA_SPEC_DEBUG=1`` shows the traceback).

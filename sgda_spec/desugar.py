@@ -122,7 +122,7 @@ class _Desugar:
             case ast.Call(func=func, args=args, span=span):
                 return ast.Call(func, tuple(self.node(a) for a in args), span=span)
             case ast.Compare(op=op, left=a, right=b, span=span):
-                return ast.Compare(op, self.node(a), self.node(b), span=span)
+                return ast.Compare(op, self.operand(a), self.operand(b), span=span)
             case ast.Not(operand=a, span=span):
                 return ast.Not(self.node(a), span=span)
             case ast.Logic(op=("and" | "or") as op, left=a, right=b, span=span):
@@ -142,6 +142,12 @@ class _Desugar:
             case ast.Step(op=op, operand=a, span=span):
                 return ast.Step(op, self.node(a), span=span)
         raise TypeError(f"not a formula node: {node!r}")
+
+    def operand(self, node: ast.Node) -> ast.Node:
+        """A comparison operand: a bool signal there is its 0/1 samples, not the formula ``p > 0.5``."""
+        if isinstance(node, ast.Name) and node.id in self.bools:
+            return node
+        return self.node(node)
 
     def interval(self, interval: ast.Interval | None) -> ast.Interval | None:
         if interval is None:

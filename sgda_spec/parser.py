@@ -11,12 +11,15 @@ import re
 from pathlib import Path
 from typing import Any
 
-from lark import Lark, Token, Transformer, v_args
+from lark import Lark, Token, Transformer, Tree, v_args
 from lark.exceptions import LarkError, UnexpectedCharacters, UnexpectedInput, UnexpectedToken, VisitError
 
 from . import ast
 from .errors import SpecError, SpecNameError, SpecSyntaxError, SpecTypeError, SpecValueError
 from .source import Source, Span
+
+# Deepest AST accepted (a chain `a and b and ...` nests one level per operator).
+MAX_DEPTH = 200
 
 _FUNCTIONS: dict[str, ast.FuncName] = {"abs": "abs", "sqrt": "sqrt", "exp": "exp", "pow": "pow"}
 # rtamt writes the edge operators as functions: rise(p), fall(p).
@@ -24,10 +27,11 @@ _EDGES: dict[str, ast.StepOp] = {"rise": "rise", "fall": "fall"}
 _SIGNAL_TYPES: tuple[ast.SignalType, ...] = ("float", "int", "bool")
 
 # Words the grammar reserves, with what each is, for "reserved word" diagnostics.
+_DECLARATION_KEYWORDS = ("signal", "const", "param", "let", "property")
 _ABBREVIATIONS = {"G": "always", "F": "eventually", "U": "until", "W": "unless", "H": "historically",
                   "O": "once", "S": "since", "Y": "prev", "X": "next"}
 RESERVED_WORDS: dict[str, str] = {
-    **dict.fromkeys(("signal", "const", "param", "let", "property"), "a declaration keyword"),
+    **dict.fromkeys(_DECLARATION_KEYWORDS, "a declaration keyword"),
     **dict.fromkeys(("not", "and", "or", "implies", "iff", "xor", "always", "eventually", "until",
                      "unless", "historically", "once", "since", "prev", "next"), "an operator"),
     **{letter: f"short for '{word}'" for letter, word in _ABBREVIATIONS.items()},
@@ -37,7 +41,6 @@ RESERVED_WORDS: dict[str, str] = {
 _INTERVAL_OPERATORS = ("always", "eventually", "historically", "once", "until", "unless", "since",
                        "G", "F", "H", "O", "U", "W", "S")
 
-_DECLARATION_KEYWORDS = ("signal", "const", "param", "let", "property")
 _BINARY_OPERATORS = frozenset({
     "and", "&", "or", "|", "implies", "->", "iff", "<->", "xor", "until", "U", "unless", "W", "since",
     "S", "<", "<=", ">", ">=", "==", "!=", "!==", "+", "-", "*", "/",
@@ -88,12 +91,27 @@ def _parse(source: Source, start: str) -> Any:
         raise _syntax_error(source, exc) from None
     except LarkError as exc:  # lark's own errors carry no position; still never a lark traceback
         raise SpecSyntaxError(f"cannot parse: {exc}", location=source.name) from None
+    _check_depth(source, tree)
     try:
         return _Builder(source).transform(tree)
     except VisitError as exc:
         if isinstance(exc.orig_exc, SpecError):
             raise exc.orig_exc from None
         raise
+
+
+def _check_depth(source: Source, tree: Tree[Token]) -> None:
+    """Every later pass recurses over the AST; refuse nesting that would exhaust Python's stack
+    rather than fail there with a RecursionError."""
+    stack: list[tuple[Tree[Token], int]] = [(tree, 0)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            start = node.meta.start_pos if not node.meta.empty else 0
+            raise SpecSyntaxError(f"formula nested more than {MAX_DEPTH} operators deep",
+                                  span=Span(source, start, start + 1),
+                                  hint="group long chains into balanced parts: (a and b) and (c and d)")
+        stack.extend((child, depth + 1) for child in node.children if isinstance(child, Tree))
 
 
 # --- syntax errors ----------------------------------------------------------------------------------
@@ -204,7 +222,8 @@ def _expected_hint(expected: set[str]) -> str | None:
     return f"expected {listed}"
 
 
-def _did_you_mean(word: str, choices: tuple[str, ...] | list[str]) -> str | None:
+def did_you_mean(word: str, choices: list[str]) -> str | None:
+    """The 'did you mean ...?' hint for a misspelt word, if a choice is close."""
     close = difflib.get_close_matches(word, choices, n=1)
     return f"did you mean '{close[0]}'?" if close else None
 
@@ -277,7 +296,7 @@ class _Builder(Transformer[Token, Any]):
         *names, type_token = tokens
         type_name = str(type_token)
         if type_name not in _SIGNAL_TYPES:
-            hint = _did_you_mean(type_name, list(_SIGNAL_TYPES)) or "the signal types are float, int and bool"
+            hint = did_you_mean(type_name, list(_SIGNAL_TYPES)) or "the signal types are float, int and bool"
             raise SpecTypeError(f"unknown signal type '{type_name}'", span=self.token_span(type_token),
                                 hint=hint)
         signal_type: ast.SignalType = next(t for t in _SIGNAL_TYPES if t == type_name)
@@ -298,7 +317,7 @@ class _Builder(Transformer[Token, Any]):
         if keyword is not None and keyword != "weight":
             raise SpecSyntaxError(f"unexpected name '{keyword}' after the property name",
                                   span=self.token_span(keyword),
-                                  hint=_did_you_mean(str(keyword), ["weight"]) or "expected 'weight' or ':'")
+                                  hint=did_you_mean(str(keyword), ["weight"]) or "expected 'weight' or ':'")
         return ast.PropertyDecl(str(name), weight, body, span=self.span(meta),
                                 name_span=self.token_span(name))
 
@@ -363,7 +382,7 @@ class _Builder(Transformer[Token, Any]):
         operands = tuple(a for a in args if a is not None)
         if name not in _FUNCTIONS and name not in _EDGES:
             raise SpecNameError(f"unknown function '{name}'", span=self.token_span(func),
-                                hint=_did_you_mean(name, [*_FUNCTIONS, *_EDGES])
+                                hint=did_you_mean(name, [*_FUNCTIONS, *_EDGES])
                                 or "the functions are abs, sqrt, exp, pow, rise and fall")
         arity = 2 if name == "pow" else 1
         if len(operands) != arity:

@@ -25,7 +25,7 @@ from .monitor.program import Program, lower
 from .parser import parse_module
 from .partition import Coverage, Partition
 from .source import Source, Span
-from .traces import Batch, collect
+from .traces import Batch, collect, is_columns
 from .unparse import unparse
 
 FloatArray = npt.NDArray[np.float64]
@@ -71,7 +71,7 @@ class Spec:
 
     def __init__(self, checked: CheckedSpec) -> None:
         self._checked = checked
-        self.source: str = _source_name(checked.source)
+        self.source: str = checked.source.name
         self.signals: Mapping[str, ast.SignalType] = MappingProxyType(dict(checked.signals))
         self.params: Mapping[str, float] = MappingProxyType(dict(checked.params))
         self.constants: Mapping[str, float] = MappingProxyType(dict(checked.constants))
@@ -86,6 +86,10 @@ class Spec:
     def __repr__(self) -> str:
         names = ", ".join(p.name for p in self.properties)
         return f"<Spec {self.source}: {names}>"
+
+    def __reduce__(self) -> tuple[object, tuple[str, str, dict[str, float]]]:
+        # Pickled as its text and effective params, so worker processes rebuild (and recompile) it.
+        return _rebuild, (self._checked.source.text, self.source, dict(self.params))
 
     @property
     def required_signals(self) -> tuple[str, ...]:
@@ -155,6 +159,10 @@ class Spec:
         raise SpecNameError(f"unknown property {name!r}", hint=hint, location=self.source)
 
 
+def _rebuild(text: str, source: str, params: dict[str, float]) -> Spec:
+    return parse_spec(text, source=source, params=params)
+
+
 def _with_trace(exc: SpecValueError, batch: Batch) -> SpecValueError:
     """A bound that is not a multiple of a trace's period is the spec's error (it carries the bound's
     span); the hint adds which trace has that period."""
@@ -194,6 +202,9 @@ class Monitor:
     def __repr__(self) -> str:
         return f"<Monitor {self.name}: {self.formula}>"
 
+    def __reduce__(self) -> tuple[object, tuple[Spec, str]]:
+        return Spec.monitor, (self._spec, self.name)
+
     def program(self, *, period: float = 1.0) -> Program:
         """The formula compiled for traces sampled every ``period`` time units (cached)."""
         program = self._programs.get(period)
@@ -205,10 +216,9 @@ class Monitor:
         if not isinstance(trace, Mapping):
             raise TypeError(f"expected one trace (a mapping of signal name to 1-D array), got "
                             f"{type(trace).__name__}; use Spec.evaluate for batches")
-        count, batches = collect(trace, signals=self._types)
-        if count != 1:
+        if is_columns(trace, self._types):
             raise TypeError("expected one trace, got a batch of columns; use Spec.evaluate for batches")
-        (batch,) = batches
+        _, (batch,) = collect(trace, signals=self._types)
         try:
             program = self.program(period=batch.period)
         except SpecValueError as exc:
@@ -252,10 +262,6 @@ class Evaluation:
     def coverage(self, *, min_per_cell: int = 0) -> Coverage:
         """How these traces spread over the partition's cells."""
         return self.partition.coverage(self.cells, min_per_cell=min_per_cell)
-
-
-def _source_name(source: object) -> str:
-    return source.name if isinstance(source, Source) else str(source)
 
 
 def _collect_names(node: ast.Node, into: set[str]) -> None:

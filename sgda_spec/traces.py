@@ -12,10 +12,12 @@ from __future__ import annotations
 
 import csv
 import difflib
+import io
 import math
 import os
 import re
 import struct
+import zipfile
 import zlib
 from collections import Counter, defaultdict
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -112,9 +114,9 @@ def collect(traces: object, *, signals: Mapping[str, SignalType]) -> tuple[int, 
     length without it). Returns the number of traces and the batches; their ``rows`` partition
     ``range(N)``."""
     if isinstance(traces, Mapping):
-        if LENGTHS in traces or _columns_ndim(traces, signals) == 2:
+        if is_columns(traces, signals):
             return _from_columns(traces, signals)
-        return _from_sequence([traces], ["trace"], signals)
+        return _one_valid(traces, signals) or _from_sequence([traces], ["trace"], signals)
     if isinstance(traces, TraceSet):
         return _from_sequence(traces, traces.names, signals)
     if isinstance(traces, Sequence) and not isinstance(traces, str | bytes):
@@ -125,11 +127,49 @@ def collect(traces: object, *, signals: Mapping[str, SignalType]) -> tuple[int, 
     )
 
 
-def _columns_ndim(columns: Mapping[Any, Any], signals: Mapping[str, SignalType]) -> int:
+def _one_valid(trace: Mapping[Any, Any], signals: Mapping[str, SignalType]) -> tuple[int, list[Batch]] | None:
+    """One trace in a handful of numpy calls, for callers that monitor traces one at a time; None
+    when any check fails or is in doubt, and the general path then finds and reports the problem."""
+    needed = sorted(signals)
+    try:
+        row, time, length = _shape_checked(trace, "trace", needed)
+    except TraceError:
+        return None
+    block: dict[str, FloatArray] = {}
+    for signal, array in zip(needed, row, strict=True):
+        values = np.asarray(array, dtype=np.float64)
+        kind = signals[signal]
+        if kind == "float":
+            good = not np.isnan(values).any()
+        elif kind == "int":
+            good = bool(np.isfinite(values).all() and (values == np.floor(values)).all())
+        else:
+            good = bool(((values == 0) | (values == 1)).all())
+        if not good:
+            return None
+        block[signal] = values[None, :]
+    period = 1.0
+    if time is not None and length > 1:
+        stamps = np.asarray(time, dtype=np.float64)
+        steps = np.diff(stamps)
+        smallest, largest = steps.min(), steps.max()
+        # As in _periods: steps within 1% of each other are within 1% of their median.
+        with np.errstate(invalid="ignore"):
+            if not (smallest > 0 and largest - smallest <= UNIFORM_TOLERANCE * smallest):
+                return None
+        period = snap_period(float((stamps[-1] - stamps[0]) / (length - 1)))
+    return 1, [Batch(block, np.array([length], dtype=np.int64), np.zeros(1, dtype=np.int64), period,
+                     ("trace",))]
+
+
+def is_columns(mapping: Mapping[Any, Any], signals: Mapping[str, SignalType]) -> bool:
+    """Whether a mapping is a padded batch (``lengths``, or 2-D columns) rather than one trace."""
+    if LENGTHS in mapping:
+        return True
     for name in (*sorted(signals), TIME):
-        if name in columns:
-            return int(np.ndim(columns[name]))
-    return 1
+        if name in mapping:
+            return bool(np.ndim(mapping[name]) == 2)
+    return False
 
 
 def _column(trace: Mapping[Any, Any], key: str, name: str, ndim: int) -> np.ndarray:
@@ -187,15 +227,14 @@ def _from_sequence(traces: Sequence[Any], names: Sequence[str],
     for length, members in by_length.items():
         rows = np.asarray(members, dtype=np.int64)
         lengths[rows] = length
-        block = {signal: _stack([columns[k][j] for k in members], names, rows, signal)
-                 for j, signal in enumerate(needed)}
+        block = {signal: _stack([columns[k][j] for k in members]) for j, signal in enumerate(needed)}
         for signal, values in block.items():
             _check_values(values, signals[signal], signal, names, rows, problems)
-        timed = [k for k in members if times[k] is not None]
+        timed = [(k, stamps) for k in members if (stamps := times[k]) is not None]
         if timed:
-            timed_rows = np.asarray(timed, dtype=np.int64)
-            stamps = _stack([times[k] for k in timed], names, timed_rows, TIME)  # type: ignore[misc]
-            periods[timed_rows] = _periods(stamps, np.full(len(timed), length), names, timed_rows, problems)
+            timed_rows = np.asarray([k for k, _ in timed], dtype=np.int64)
+            periods[timed_rows] = _periods(_stack([stamps for _, stamps in timed]),
+                                           np.full(len(timed), length), names, timed_rows, problems)
         blocks.append((rows, block))
     problems.raise_first()
     return n, _assemble(blocks, lengths, periods, needed, names)
@@ -239,12 +278,9 @@ def _any_length(trace: Mapping[Any, Any], name: str) -> int:
     raise TraceError("empty trace: no 1-D columns to tell its length", file=name)
 
 
-def _stack(arrays: Sequence[np.ndarray], names: Sequence[str], rows: IntArray, signal: str) -> FloatArray:
-    try:
-        return np.asarray(arrays, dtype=np.float64).reshape(len(arrays), -1)
-    except OverflowError as exc:
-        raise TraceError(f"value out of float range: {exc}", file=names[int(rows[0])],
-                         signal=signal) from None
+def _stack(arrays: Sequence[np.ndarray]) -> FloatArray:
+    """Equal-length columns of any numeric dtype as one float64 (n, T) block."""
+    return np.asarray(arrays, dtype=np.float64).reshape(len(arrays), -1)
 
 
 def _from_columns(columns: Mapping[Any, Any], signals: Mapping[str, SignalType]) -> tuple[int, list[Batch]]:
@@ -264,7 +300,7 @@ def _from_columns(columns: Mapping[Any, Any], signals: Mapping[str, SignalType])
         elif array.shape != shape:
             raise TraceError(f"shape {array.shape}, but signal {first!r} has shape {shape}",
                              file=name, signal=signal)
-        arrays[signal] = array.astype(np.float64)
+        arrays[signal] = np.asarray(array, dtype=np.float64)
     if LENGTHS in columns:
         lengths = _lengths(columns[LENGTHS], name)
     elif shape is not None:
@@ -385,22 +421,32 @@ def _periods(stamps: FloatArray, lengths: IntArray, names: Sequence[str], rows: 
     valid_steps = np.arange(width - 1) < (lengths - 1)[:, None]
     report((steps <= 0) & valid_steps,
            lambda p, s: f"time does not increase: {stamps[p, s + 1]:g} after {stamps[p, s]:g}", offset=1)
+    full = bool(np.all(lengths == width))
     with np.errstate(invalid="ignore", divide="ignore"):
-        if bool(np.all(lengths == width)):
-            typical = np.median(steps, axis=1)
+        # Fast path: if the widest and narrowest steps of a row are within 1% of each other, so are
+        # all its steps of its median; the median is computed only for rows that fail this.
+        if full:
+            smallest, largest = steps.min(axis=1), steps.max(axis=1)
         else:
-            masked = np.where(valid_steps, steps, np.nan)
-            masked[lengths < 2, 0] = 1.0  # one-sample rows: no steps; keeps nanmedian from warning
-            typical = np.nanmedian(masked, axis=1)
-        uneven = np.abs(steps - typical[:, None]) > UNIFORM_TOLERANCE * typical[:, None]
+            smallest = np.where(valid_steps, steps, np.inf).min(axis=1)
+            largest = np.where(valid_steps, steps, -np.inf).max(axis=1)
+        suspect = np.flatnonzero((largest - smallest > UNIFORM_TOLERANCE * smallest) & (lengths > 1))
         mean = (stamps[np.arange(len(lengths)), lengths - 1] - stamps[:, 0]) / (lengths - 1)
-    report(uneven & valid_steps,
-           lambda p, s: f"non-uniform time: step {steps[p, s]:g} before this sample, but the typical step "
-                        f"is {typical[p]:g}",
-           offset=1, hint="monitors need uniform sampling; resample the trace or drop the time column")
+    if suspect.size:
+        typical = np.array([np.median(steps[k, : lengths[k] - 1]) for k in suspect])
+        uneven = (np.abs(steps[suspect] - typical[:, None]) > UNIFORM_TOLERANCE * typical[:, None])
+        suspect_rows = rows[suspect]
+        found = _first_bad(uneven & valid_steps[suspect], suspect_rows)
+        if found is not None:
+            position, sample = found
+            row = int(suspect_rows[position])
+            problems.add(row, TraceError(
+                f"non-uniform time: step {steps[suspect[position], sample]:g} before this sample, but the "
+                f"typical step is {typical[position]:g}", file=names[row], signal=TIME, sample=sample + 1,
+                hint="monitors need uniform sampling; resample the trace or drop the time column"))
     mean = np.where(lengths > 1, mean, np.nan)
-    snapped = {float(p): snap_period(float(p)) for p in np.unique(mean[lengths > 1]) if p > 0}
-    return np.array([snapped.get(float(p), math.nan) for p in mean])
+    snapped = {p: snap_period(p) for p in set(mean[lengths > 1].tolist()) if p > 0}
+    return np.array([snapped.get(p, math.nan) for p in mean.tolist()])
 
 
 def snap_period(period: float) -> float:
@@ -535,31 +581,44 @@ def _read_bytes(path: Path) -> bytes:
 _WORDS = {"true": 1.0, "false": 0.0}
 
 
+def _data_line(line: str) -> bool:
+    # Blank lines and '#' comment lines hold no data.
+    stripped = line.strip()
+    return bool(stripped) and not stripped.startswith("#")
+
+
 def _read_csv(path: Path, wanted: frozenset[str] | None) -> dict[str, np.ndarray]:
     try:
         text = _read_bytes(path).decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise TraceError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", file=str(path)) from None
-    # (line number, text) of every line that holds data; '#' lines are comments.
-    lines = [(number, line) for number, line in enumerate(text.splitlines(), 1)
-             if line.strip() and not line.lstrip().startswith("#")]
-    if not lines:
-        raise TraceError("empty file: no header row", file=str(path))
-    header = [column.strip() for column in next(csv.reader([lines[0][1]]))]
+    stream = io.StringIO(text, newline=None)
+    header_line = 0
+    while True:
+        line = stream.readline()
+        if not line:
+            raise TraceError("empty file: no header row", file=str(path))
+        header_line += 1
+        if _data_line(line):
+            break
+    header = [column.strip() for column in next(csv.reader([line]))]
     seen: set[str] = set()
     for column in header:
         if column and column in seen:
             raise TraceError("duplicate column in the header row", file=str(path), signal=column)
         seen.add(column)
     use = [i for i, column in enumerate(header) if column and (wanted is None or column in wanted)]
-    body = lines[1:]
-    if not body or not use:
+    body = stream.read()
+    if not use or not any(_data_line(line) for line in body.splitlines()):
         return {header[i]: np.empty(0) for i in use}
     try:
-        table = np.loadtxt([line for _, line in body], delimiter=",", usecols=use, ndmin=2,
-                           dtype=np.float64, comments=None)
+        # numpy's C reader: the fast path for plain numeric files.
+        table = np.loadtxt(io.StringIO(body), delimiter=",", usecols=use, ndmin=2, dtype=np.float64,
+                           comments="#")
     except ValueError:
-        table = _parse_csv_rows(path, header, use, body)
+        rows = [(number, line) for number, line in enumerate(body.splitlines(), header_line + 1)
+                if _data_line(line)]
+        table = _parse_csv_rows(path, header, use, rows)
     return {header[i]: table[:, j] for j, i in enumerate(use)}
 
 
@@ -605,8 +664,6 @@ def _read_npz(path: Path, wanted: frozenset[str] | None) -> dict[str, np.ndarray
 
 
 def _npz_numpy(path: Path, data: bytes, wanted: frozenset[str] | None) -> dict[str, np.ndarray]:
-    import io
-    import zipfile
 
     members: dict[str, np.ndarray] = {}
     try:

@@ -19,6 +19,7 @@ import re
 from typing import Literal
 
 from . import ast, desugar
+from .parser import RESERVED_WORDS
 
 Dialect = Literal["spec", "rtamt"]
 
@@ -35,6 +36,7 @@ _RTAMT_RESERVED = frozenset({
     "s", "ms", "us", "ns", "ps", "topic", "import", "input", "output", "internal", "const", "real",
     "float", "long", "complex", "int", "bool", "assertion", "specification", "from", "TRUE", "FALSE",
 })
+_SPEC_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 _RTAMT_IDENTIFIER = re.compile(r"[A-Za-z_$][A-Za-z0-9_$./]*\Z")
 
 # Floats whose magnitude is below this print as integers when integral: exact, and what rtamt needs
@@ -45,8 +47,9 @@ _INT_PRINT_LIMIT = 1e16
 def unparse(node: ast.Node, *, dialect: Dialect = "spec") -> str:
     """The text of a formula or numeric expression in the given dialect.
 
-    Raises ``ValueError`` for a node the dialect cannot express (a NaN number; for ``rtamt``, an
-    ``until``/``since``/``unless`` over ``[a:inf]`` with ``a > 0``, or a name rtamt reserves).
+    Raises ``ValueError`` for a node the dialect cannot express (a NaN number, a name that is a
+    reserved word or no identifier; for ``rtamt``, an ``until``/``since`` over ``[a:inf]`` with
+    ``a > 0``, or a name rtamt reserves).
     """
     if dialect == "spec":
         return _spec(node)[0]
@@ -96,6 +99,8 @@ def _spec(node: ast.Node) -> tuple[str, int]:
             # A negative literal reads back as one literal only where a unary minus may stand.
             return text, (_NEG if text.startswith("-") else _ATOM)
         case ast.Name(id=name):
+            if name in RESERVED_WORDS or not _SPEC_IDENTIFIER.match(name):
+                raise ValueError(f"{name!r} cannot be written as a name in a spec")
             return name, _ATOM
         case ast.BoolLit(value=v):
             return ("true" if v else "false"), _ATOM

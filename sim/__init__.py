@@ -2,6 +2,7 @@
 environment, rollouts (one at a time or lock-step batches) and their episode files."""
 
 from sim.conditions import CONDITION_SPACE, Conditions
+from sim.env import IntersectionEnv
 from sim.experts import EXPERT_NAMES, Expert, make_expert
 from sim.rollout import ACTION_NAMES, SIGNAL_NAMES, Episode, rollout, rollout_batch
 from sim.world import DT, MAX_STEPS, OBS_DIM, OBSERVATION_NAMES
@@ -18,6 +19,7 @@ __all__ = [
     "Conditions",
     "Episode",
     "Expert",
+    "IntersectionEnv",
     "make_expert",
     "rollout",
     "rollout_batch",

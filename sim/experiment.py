@@ -90,7 +90,9 @@ def _trajectory(episode: sim.Episode) -> Trajectory:
 
 
 def _environment(expert: str, maneuver: str, noise: float, learn_steering: bool) -> IntersectionEnvironment:
-    return IntersectionEnvironment(expert=expert, maneuver=maneuver, noise=noise, learn_steering=learn_steering)
+    return IntersectionEnvironment(
+        expert=expert, maneuver=maneuver, noise=noise, learn_steering=learn_steering
+    )
 
 
 def _specification(path: str, params: tuple[tuple[str, float], ...]) -> Any:
@@ -207,8 +209,10 @@ def configure_experiment(parser: argparse.ArgumentParser) -> Callable[[argparse.
         "paper's setup; an interrupted run resumes from its last completed round when started again."
     )
     add = parser.add_argument
-    add("--expert", default="autopilot", choices=sim.EXPERT_NAMES, help="expert to imitate (default: autopilot)")
-    add("--maneuver", default="straight", choices=MANEUVERS, help="ego maneuver (default: straight)")
+    # Names are checked by intersection_problem, so a bad one gets the same one-line error as every
+    # other bad input.
+    add("--expert", default="autopilot", help=f"expert to imitate: {', '.join(sim.EXPERT_NAMES)} (autopilot)")
+    add("--maneuver", default="straight", help=f"ego maneuver: {', '.join(MANEUVERS)} (straight)")
     add(
         "--methods",
         default=",".join(METHODS),
@@ -219,14 +223,22 @@ def configure_experiment(parser: argparse.ArgumentParser) -> Callable[[argparse.
     sizes = parser.add_argument_group("sizes (defaults: the paper's, or --quick's)")
     sizes.add_argument("--initial", type=_positive_int, help=f"initial expert episodes ({PAPER.initial})")
     sizes.add_argument("--rounds", type=_positive_int, help=f"aggregation rounds n ({PAPER.rounds})")
-    sizes.add_argument("--samples", type=_positive_int, help=f"conditions sampled per round k ({PAPER.samples})")
-    sizes.add_argument("--selected", type=_positive_int, help=f"conditions selected per round m ({PAPER.selected})")
-    sizes.add_argument("--test-episodes", type=_positive_int, help=f"test set size ({PAPER.test_episodes})")
     sizes.add_argument(
-        "--test-min-per-cell", type=_positive_int, help=f"test episodes per expert cell ({PAPER.test_min_per_cell})"
+        "--samples", type=_positive_int, help=f"conditions sampled per round k ({PAPER.samples})"
     )
     sizes.add_argument(
-        "--test-max-draws", type=_positive_int, help=f"prior draws before giving up on a cell ({PAPER.test_max_draws})"
+        "--selected", type=_positive_int, help=f"conditions selected per round m ({PAPER.selected})"
+    )
+    sizes.add_argument("--test-episodes", type=_positive_int, help=f"test set size ({PAPER.test_episodes})")
+    sizes.add_argument(
+        "--test-min-per-cell",
+        type=_positive_int,
+        help=f"test episodes per expert cell ({PAPER.test_min_per_cell})",
+    )
+    sizes.add_argument(
+        "--test-max-draws",
+        type=_positive_int,
+        help=f"prior draws before giving up on a cell ({PAPER.test_max_draws})",
     )
     learner = parser.add_argument_group("learner")
     learner.add_argument("--epochs", type=_positive_int, help=f"training epochs ({PAPER.epochs})")
@@ -242,17 +254,40 @@ def configure_experiment(parser: argparse.ArgumentParser) -> Callable[[argparse.
     )
     sampling = parser.add_argument_group("sampling")
     sampling.add_argument("--sampler", choices=("bo", "ce"), default="bo", help="SGDA's guided sampler (bo)")
-    sampling.add_argument("--ucb-c", type=_number, default=SamplingConfig().ucb_c, help="UCB exploration constant")
     sampling.add_argument(
-        "--exploration", type=_number, default=SamplingConfig().exploration, help="exploration bonus multiplier a"
+        "--ucb-c",
+        type=_number,
+        default=SamplingConfig().ucb_c,
+        help="UCB exploration constant (%(default).3g)",
     )
     sampling.add_argument(
-        "--noise", type=_number, default=DEMONSTRATION_NOISE, help="action noise while the expert demonstrates"
+        "--exploration",
+        type=_number,
+        default=SamplingConfig().exploration,
+        help="exploration bonus multiplier a (%(default)g)",
+    )
+    sampling.add_argument(
+        "--noise",
+        type=_number,
+        default=DEMONSTRATION_NOISE,
+        help="std of the action noise injected while the expert demonstrates (%(default)g)",
     )
     add("--spec", help="the properties (default: specs/intersection.spec)")
-    add("--set", dest="params", type=_assignment, action="append", default=[], metavar="NAME=VALUE",
-        help="override a spec param, e.g. --set brake_limit=0.5")
-    add("--workers", type=_positive_int, default=min(2, os.cpu_count() or 1), help="worker processes (0: none)")
+    add(
+        "--set",
+        dest="params",
+        type=_assignment,
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a spec param, e.g. --set brake_limit=0.5",
+    )
+    add(
+        "--workers",
+        type=_positive_int,
+        default=min(2, os.cpu_count() or 1),
+        help="worker processes (0: none)",
+    )
     add("--run-dir", help="run directory (default: runs/<expert>-<maneuver>[-quick]-<config hash>)")
     add("--no-progress", action="store_true", help="no progress bars")
     return _run
@@ -263,13 +298,16 @@ def _fail(message: str) -> int:
     return EXIT_BAD_INPUT
 
 
-def _build(args: argparse.Namespace) -> tuple[Problem, ExperimentConfig, Path]:
+def from_arguments(args: argparse.Namespace) -> tuple[Problem, ExperimentConfig, Path]:
+    """The problem, configuration and run directory that parsed command-line options describe; raises
+    ConfigError (or OSError for an unreadable spec) for bad input."""
     profile = QUICK if args.quick else PAPER
 
     def pick(value: Any, default: Any) -> Any:
         return default if value is None else value
 
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
+    max_draws = pick(args.test_max_draws, max(profile.test_max_draws, pick(args.test_episodes, 0)))
     config = ExperimentConfig(
         methods=methods,
         seeds=tuple(args.seeds),
@@ -279,8 +317,8 @@ def _build(args: argparse.Namespace) -> tuple[Problem, ExperimentConfig, Path]:
         selected=pick(args.selected, profile.selected),
         test_episodes=pick(args.test_episodes, profile.test_episodes),
         test_min_per_cell=pick(args.test_min_per_cell, profile.test_min_per_cell),
-        test_max_draws=pick(args.test_max_draws, max(profile.test_max_draws, pick(args.test_episodes, 0))),
-        test_chunk=profile.test_chunk,
+        test_max_draws=max_draws,
+        test_chunk=min(profile.test_chunk, max_draws),
         learner=BCConfig(
             hidden=pick(args.hidden, profile.hidden),
             epochs=pick(args.epochs, profile.epochs),
@@ -292,7 +330,11 @@ def _build(args: argparse.Namespace) -> tuple[Problem, ExperimentConfig, Path]:
     learn = {"auto": None, "all": True, "pedals": False}[args.learn]
     params = dict(args.params)
     problem = intersection_problem(
-        expert=args.expert, maneuver=args.maneuver, noise=args.noise, learn_steering=learn, spec=args.spec,
+        expert=args.expert,
+        maneuver=args.maneuver,
+        noise=args.noise,
+        learn_steering=learn,
+        spec=args.spec,
         params=params,
     )
     if args.run_dir is not None:
@@ -309,7 +351,7 @@ def _run(args: argparse.Namespace) -> int:
     from sgda_spec.sgda.runner import run_experiment
 
     try:
-        problem, config, run_dir = _build(args)
+        problem, config, run_dir = from_arguments(args)
         # Loading the spec here surfaces its errors (and bad --set names) before any work starts.
         problem.specification()
     except (ConfigError, InvalidConditions, ValueError) as exc:
@@ -343,7 +385,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def _summary(results: dict[str, Any], run_dir: Path) -> str:
     lines = [f"{'method':<26} {'outcome matching':>18} {'DTW':>14} {'L1':>14}"]
-    for key, entry in results["methods"].items():
+    for entry in results["methods"].values():
         summary = entry["summary"]
 
         def show(stats: dict[str, Any], scale: float, digits: int) -> str:

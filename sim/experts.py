@@ -24,7 +24,7 @@ import math
 from dataclasses import dataclass
 
 from sim import geometry
-from sim.world import MAX_BRAKE_DECEL, MAX_STEER_ANGLE, MAX_THROTTLE_ACCEL, TOP_SPEED, DRAG, World
+from sim.world import DRAG, MAX_BRAKE_DECEL, MAX_STEER_ANGLE, MAX_THROTTLE_ACCEL, TOP_SPEED, World
 
 Action = tuple[float, float, float]
 
@@ -42,6 +42,8 @@ _HOLD_BRAKE = 0.3
 """Brake held at standstill while waiting (below the 'abrupt' threshold)."""
 _STOPPED = 0.3
 """m/s below which a yielding driver counts itself as stopped."""
+_CREEP = 2.0
+"""m/s below which a yielding driver brakes firmly but never hard."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,7 +88,7 @@ AUTOPILOT = Personality(
     approach_speed=None,
     field_of_view=math.pi,
     reaction_time=0.1,
-    margin=1.0,
+    margin=2.5,
     comfort_decel=2.5,
     hard_brake=None,
     commits=True,
@@ -101,9 +103,9 @@ STUDENT = Personality(
     plan_decel=1.2,
     approach_speed=5.0,
     field_of_view=math.radians(60.0),
-    reaction_time=0.8,
-    margin=1.5,
-    comfort_decel=1.0,
+    reaction_time=1.0,
+    margin=3.0,
+    comfort_decel=2.0,
     hard_brake=0.85,
     commits=False,
     restart_delay=1.5,
@@ -121,8 +123,9 @@ class Expert:
     def __init__(self, personality: Personality) -> None:
         self.personality = personality
         self.name = personality.name
-        self._xs: list[float] = []
-        self._ys: list[float] = []
+        self._points: list[tuple[float, float]] = []
+        self._headings: list[float] = []
+        self._horizon = int(_HORIZON / _SAMPLE_SPACING)
         self._turn: tuple[float, float, float] | None = None
         self._approach_s = 0.0
         self._seen_since: float | None = None
@@ -136,7 +139,8 @@ class Expert:
 
     def reset(self, world: World) -> None:
         p = self.personality
-        self._xs, self._ys, _ = world.path.sample(_SAMPLE_SPACING)
+        xs, ys, self._headings = world.path.sample(_SAMPLE_SPACING)
+        self._points = list(zip(xs, ys, strict=True))
         self._turn = None
         for index, segment in enumerate(world.path.segments):
             if isinstance(segment, geometry.Arc):
@@ -159,27 +163,18 @@ class Expert:
         target = self._profile(world.s + 0.5 * v)
         target = min(target, self._follow_speed(world))
 
-        if self._notices(world):
-            if self._seen_since is None:
-                self._seen_since = world.time
-        else:
-            self._seen_since = None
+        self._seen_since = _since(self._seen_since, self._notices(world), world.time)
         conflict = None
-        if self._seen_since is not None and world.time - self._seen_since >= p.reaction_time - 1e-9:
+        if _for(self._seen_since, p.reaction_time, world.time):
             conflict = self._conflict(world)
-        if v >= _STOPPED:
-            self._stopped_since = None
-        elif self._stopped_since is None:
-            self._stopped_since = world.time
+        self._stopped_since = _since(self._stopped_since, v < _STOPPED, world.time)
         if conflict is not None:
             if not self._yielding:
                 self._yielding, self._startled = True, False
             self._clear_since = world.time
-        elif self._yielding and world.time - self._clear_since >= p.restart_delay - 1e-9:
+        elif self._yielding and _for(self._clear_since, p.restart_delay, world.time):
             stopping = p.full_stop and not self._startled
-            if not stopping or (
-                self._stopped_since is not None and world.time - self._stopped_since >= p.restart_delay - 1e-9
-            ):
+            if not stopping or _for(self._stopped_since, p.restart_delay, world.time):
                 self._yielding = False
 
         if p.emergency_ttc is not None and self._imminent(world, p.emergency_ttc):
@@ -225,6 +220,8 @@ class Expert:
         distance = conflict - world.s - geometry.CAR_LENGTH / 2 - _STOP_BUFFER
         if v < _STOPPED and distance < 0.5:
             return _HOLD_BRAKE
+        if v < _CREEP:
+            return _HOLD_BRAKE  # stops within half a metre: no driver stamps on the brake for that
         if v * v > 2.0 * MAX_BRAKE_DECEL * (distance + _STOP_BUFFER):
             # Not even a full stop ends before the crossing.
             if p.commits:
@@ -288,27 +285,30 @@ class Expert:
         cross within the driver's margin of the ego's own passage; None when there is none."""
         ac, as_ = math.cos(world.ado_heading), math.sin(world.ado_heading)
         ax, ay = world.ado_x, world.ado_y
-        xs, ys = self._xs, self._ys
-        reach = geometry.CAR_LENGTH + 1.0
+        reach = -(geometry.CAR_LENGTH + 1.0)
+        width = _CONFLICT_HALF_WIDTH
         first = int(max(world.s - geometry.CAR_LENGTH / 2, 0.0) / _SAMPLE_SPACING)
-        last = min(len(xs), first + int(_HORIZON / _SAMPLE_SPACING))
-        s_in = s_out = -1.0
+        i_in = i_out = -1
         along_min, along_max = math.inf, -math.inf
-        for i in range(first, last):
-            dx, dy = xs[i] - ax, ys[i] - ay
+        i = first
+        for px, py in self._points[first : first + self._horizon]:
+            dx, dy = px - ax, py - ay
             along = dx * ac + dy * as_
-            if along > -reach and abs(dy * ac - dx * as_) < _CONFLICT_HALF_WIDTH:
-                if s_in < 0.0:
-                    s_in = i * _SAMPLE_SPACING
-                s_out = i * _SAMPLE_SPACING
-                along_min = min(along_min, along)
-                along_max = max(along_max, along)
-            elif s_in >= 0.0:
+            if along > reach and -width < dy * ac - dx * as_ < width:
+                if i_in < 0:
+                    i_in = i
+                i_out = i
+                if along < along_min:
+                    along_min = along
+                if along > along_max:
+                    along_max = along
+            elif i_in >= 0:
                 break
-        if s_in < 0.0:
+            i += 1
+        if i_in < 0:
             return None
-        heading_here = world.path.point(s_in)[2]
-        if math.cos(world.ado_heading - heading_here) > 0.7:
+        s_in, s_out = i_in * _SAMPLE_SPACING, i_out * _SAMPLE_SPACING
+        if math.cos(world.ado_heading - self._headings[i_in]) > 0.7:
             return None  # driving our way: a car to follow (or one behind us), not a crossing
         p = self.personality
         v = world.speed
@@ -321,6 +321,17 @@ class Expert:
         if t_ego_in < t_ado_out + p.margin and t_ado_in < t_ego_out + p.margin:
             return s_in
         return None
+
+
+def _since(start: float | None, now_true: bool, time: float) -> float | None:
+    """Tracks since when a condition has held: its start time, or None while it does not hold."""
+    if not now_true:
+        return None
+    return time if start is None else start
+
+
+def _for(start: float | None, duration: float, time: float) -> bool:
+    return start is not None and time - start >= duration - 1e-9
 
 
 def _travel_time(distance: float, v: float) -> float:

@@ -122,21 +122,23 @@ class Path:
         y = segment.cy + segment.radius * math.sin(angle)
         return x, y, angle + turn * (math.pi / 2)
 
-    def project(self, x: float, y: float) -> float:
-        """Arc length of the path point nearest to (x, y)."""
+    def project(self, x: float, y: float, *, near: float | None = None) -> float:
+        """Arc length of the path point nearest to (x, y); with `near`, only segments within a few
+        metres of that arc length are considered (a car's progress from one step to the next)."""
         best_s = 0.0
         best_d = math.inf
-        for segment, start in zip(self.segments, self._starts, strict=True):
+        for segment, start, end in zip(self.segments, self._starts, self._ends, strict=True):
+            if near is not None and (end < near - 5.0 or start > near + 5.0):
+                continue
             if isinstance(segment, Line):
                 c, si = math.cos(segment.heading), math.sin(segment.heading)
                 u = min(max((x - segment.x0) * c + (y - segment.y0) * si, 0.0), segment.length)
                 px, py = segment.x0 + u * c, segment.y0 + u * si
             else:
-                angle = math.atan2(y - segment.cy, x - segment.cx)
-                offset = (angle - segment.start_angle) * (1.0 if segment.sweep > 0 else -1.0)
-                offset = (offset + math.pi) % (2 * math.pi) - math.pi
-                u = min(max(offset, 0.0), abs(segment.sweep)) * segment.radius
                 turn = 1.0 if segment.sweep > 0 else -1.0
+                angle = math.atan2(y - segment.cy, x - segment.cx)
+                offset = ((angle - segment.start_angle) * turn + math.pi) % (2 * math.pi) - math.pi
+                u = min(max(offset, 0.0), abs(segment.sweep)) * segment.radius
                 a = segment.start_angle + turn * u / segment.radius
                 px, py = segment.cx + segment.radius * math.cos(a), segment.cy + segment.radius * math.sin(a)
             d = (px - x) ** 2 + (py - y) ** 2
@@ -238,32 +240,36 @@ def box_gap(x1: float, y1: float, h1: float, x2: float, y2: float, h2: float) ->
     c1, s1 = math.cos(h1), math.sin(h1)
     c2, s2 = math.cos(h2), math.sin(h2)
     dx, dy = x2 - x1, y2 - y1
-    # Separating-axis test on the four box axes. The projection of box 2's half extents on box 1's
-    # axes (and vice versa) uses |cos| and |sin| of the relative heading.
-    cr = abs(c1 * c2 + s1 * s2)
-    sr = abs(s2 * c1 - c2 * s1)
-    reach_long = hl * cr + hw * sr  # box 2's extent along a long axis (its own or box 1's)
-    reach_lat = hl * sr + hw * cr  # box 2's extent along a lateral axis
-    overlap = min(
-        hl + reach_long - abs(dx * c1 + dy * s1),
-        hw + reach_lat - abs(-dx * s1 + dy * c1),
-        hl + reach_long - abs(dx * c2 + dy * s2),
-        hw + reach_lat - abs(-dx * s2 + dy * c2),
-    )
+    cr = c1 * c2 + s1 * s2  # cos and sin of the relative heading
+    sr = s2 * c1 - c2 * s1
+    # Each centre in the other's frame.
+    u1, v1 = dx * c1 + dy * s1, dy * c1 - dx * s1
+    u2, v2 = -(dx * c2 + dy * s2), dx * s2 - dy * c2
+    # Separating-axis test on the four box axes: each box's extent projected on the other's axes.
+    acr, asr = abs(cr), abs(sr)
+    reach_long = hl + hl * acr + hw * asr
+    reach_lat = hw + hl * asr + hw * acr
+    overlap = min(reach_long - abs(u1), reach_lat - abs(v1), reach_long - abs(u2), reach_lat - abs(v2))
     if overlap >= 0.0:
         return -overlap
-    # Apart: the nearest points include a corner of one of the boxes.
+    # Apart: the nearest points include a corner of one box; measure every corner to the other box.
+    lx, ly, wx, wy = hl * cr, hl * sr, -hw * sr, hw * cr  # box 2's half axes in box 1's frame
     best = math.inf
-    for xa, ya, ca, sa, xb, yb, cb, sb in ((x1, y1, c1, s1, x2, y2, c2, s2), (x2, y2, c2, s2, x1, y1, c1, s1)):
-        for lx, ly in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)):
-            px = xa + ca * lx - sa * ly - xb
-            py = ya + sa * lx + ca * ly - yb
-            u = abs(px * cb + py * sb) - hl
-            v = abs(-px * sb + py * cb) - hw
-            if u > 0.0:
-                d = math.hypot(u, v) if v > 0.0 else u
+    for u, v, ax, ay, bx, by in ((u1, v1, lx, ly, wx, wy), (u2, v2, lx, -ly, -wx, wy)):
+        for px, py in (
+            (u + ax + bx, v + ay + by),
+            (u + ax - bx, v + ay - by),
+            (u - ax + bx, v - ay + by),
+            (u - ax - bx, v - ay - by),
+        ):
+            ex = abs(px) - hl
+            ey = abs(py) - hw
+            if ex <= 0.0:
+                d = ey
+            elif ey <= 0.0:
+                d = ex
             else:
-                d = v
+                d = math.hypot(ex, ey)
             if d < best:
                 best = d
     return best

@@ -126,7 +126,7 @@ class _Run:
         self._noise = _ou_noise(seed, max_steps, action_noise)
 
     def observe(self) -> np.ndarray:
-        row = self.observations[self.k]
+        row: np.ndarray = self.observations[self.k]
         self.world.observe(row)
         return row
 
@@ -145,7 +145,11 @@ class _Run:
         elif self._noise is not None:
             pedal, turn = self._noise[k]
             push = throttle - brake + pedal
-            executed = (min(max(push, 0.0), 1.0), min(max(-push, 0.0), 1.0), min(max(steer + turn, -1.0), 1.0))
+            executed = (
+                min(max(push, 0.0), 1.0),
+                min(max(-push, 0.0), 1.0),
+                min(max(steer + turn, -1.0), 1.0),
+            )
         else:
             executed = (min(max(throttle, 0.0), 1.0), min(max(brake, 0.0), 1.0), min(max(steer, -1.0), 1.0))
         self.actions[k] = executed
@@ -200,14 +204,17 @@ def _ou_noise(seed: int, steps: int, scale: float | None) -> list[list[float]] |
     noise[0] = scale * draws[0]
     for k in range(1, steps):
         noise[k] = decay * noise[k - 1] + kick * draws[k]
-    return noise.tolist()  # type: ignore[no-any-return]
+    rows: list[list[float]] = noise.tolist()
+    return rows
 
 
 def _quantize(actions: np.ndarray) -> np.ndarray:
     return np.rint(actions * (1.0 / ACTION_QUANTUM)) * ACTION_QUANTUM
 
 
-def _policy_actions(policy: Callable[[np.ndarray], ArrayLike], obs: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+def _policy_actions(
+    policy: Callable[[np.ndarray], ArrayLike], obs: np.ndarray, shape: tuple[int, ...]
+) -> np.ndarray:
     actions = np.asarray(policy(obs), dtype=np.float64)
     if actions.shape != shape:
         raise ValueError(f"policy returned actions of shape {actions.shape}; expected {shape}")
@@ -237,7 +244,12 @@ def rollout(
         if steer_expert is not None:
             raise ValueError("steer_expert applies to a policy, not to an expert")
         run = _Run(
-            conditions, seed=seed, expert=controller, steer_expert=None, action_noise=action_noise, max_steps=max_steps
+            conditions,
+            seed=seed,
+            expert=controller,
+            steer_expert=None,
+            action_noise=action_noise,
+            max_steps=max_steps,
         )
         run.observe()
         while run.advance(0.0, 0.0, 0.0):
@@ -272,7 +284,14 @@ def rollout_batch(
     if len(seeds) != len(conditions_seq):
         raise ValueError(f"got {len(conditions_seq)} conditions but {len(seeds)} seeds")
     runs = [
-        _Run(c, seed=s, expert=None, steer_expert=_steerer(steer_expert), action_noise=action_noise, max_steps=max_steps)
+        _Run(
+            c,
+            seed=s,
+            expert=None,
+            steer_expert=_steerer(steer_expert),
+            action_noise=action_noise,
+            max_steps=max_steps,
+        )
         for c, s in zip(conditions_seq, seeds, strict=True)
     ]
     batch = np.empty((len(runs), OBS_DIM))

@@ -61,6 +61,41 @@ OBSERVATION_NAMES = (
     "maneuver_right",
 )
 OBS_DIM = len(OBSERVATION_NAMES)
+OBSERVATION_LOW = (
+    -2000.0,
+    -2000.0,
+    -40.0,
+    -40.0,
+    -1.0,
+    -1.0,
+    0.0,
+    -200.0,
+    0.0,
+    -2000.0,
+    -2000.0,
+    -40.0,
+    0.0,
+    0.0,
+    0.0,
+)
+"""Bounds no observation can leave (the ado drives on for up to 500 m; its speed is noisy)."""
+OBSERVATION_HIGH = (
+    2000.0,
+    2000.0,
+    40.0,
+    40.0,
+    1.0,
+    1.0,
+    40.0,
+    200.0,
+    1.0,
+    2000.0,
+    2000.0,
+    60.0,
+    1.0,
+    1.0,
+    1.0,
+)
 ADO_POSITION_NOISE_STD = math.sqrt(2.0)
 """The paper's noise on the ado's location (variance 2 per coordinate) and speed (variance 1)."""
 ADO_SPEED_NOISE_STD = 1.0
@@ -92,7 +127,9 @@ class World:
         self.conditions = conditions
         self.seed = seed
         self.max_steps = max_steps
-        self.path = geometry.lane_path("south", conditions.ego_maneuver, conditions.ego_distance, EGO_EXIT_LENGTH)
+        self.path = geometry.lane_path(
+            "south", conditions.ego_maneuver, conditions.ego_distance, EGO_EXIT_LENGTH
+        )
         self.goal_s = self.path.project(*geometry.exit_point(conditions.ego_maneuver, geometry.EXIT_LENGTH))
         self.ado_path = geometry.lane_path(
             conditions.spawn_side, conditions.ado_maneuver, conditions.ado_distance, ADO_EXIT_LENGTH
@@ -153,50 +190,46 @@ class World:
         brake = min(max(brake, 0.0), 1.0)
         steer = min(max(steer, -1.0), 1.0)
         curvature = math.tan(steer * MAX_STEER_ANGLE) / geometry.WHEELBASE
-        dts = DT / SUBSTEPS
 
-        # The ado's whole control step is known in advance (it reacts to nothing): drive its body
-        # along the chord to where its path puts it at the end of the step.
-        ado_s, ado_v = self.ado_s, self.ado_speed
-        for _ in range(SUBSTEPS):
-            ado_v = min(ado_v + ADO_ACCEL * dts, self._ado_speed_limit(ado_s))
-            ado_s += ado_v * dts
+        # The ado reacts to nothing: its step is known in advance.
+        ado_v = min(self.ado_speed + ADO_ACCEL * DT, self._ado_speed_limit(self.ado_s))
+        ado_s = self.ado_s + ado_v * DT
         ax, ay, ah = self.ado_path.point(ado_s)
-        ado = self._ado
+        # The ego: constant acceleration over the step, moving along the chord at the mean heading
+        # (the midpoint rule for the bicycle model's arc).
+        v0 = self.speed
+        accel = throttle * MAX_THROTTLE_ACCEL * (1.0 - v0 / TOP_SPEED) - brake * MAX_BRAKE_DECEL - DRAG * v0
+        v1 = v0 + accel * DT
+        if v1 > 0.0:
+            travel = 0.5 * (v0 + v1) * DT
+        else:
+            v1 = 0.0
+            travel = v0 * v0 / (-2.0 * accel) if accel < 0.0 else 0.0
+        turn = travel * curvature
+        mean_heading = self.heading + 0.5 * turn
+        ego, ado = self._ego, self._ado
+        ego.velocity = (travel / DT * math.cos(mean_heading), travel / DT * math.sin(mean_heading))
+        ego.angular_velocity = turn / DT
         ado.velocity = ((ax - self.ado_x) / DT, (ay - self.ado_y) / DT)
         ado.angular_velocity = (ah - self.ado_heading) / DT
-
-        ego = self._ego
+        # Substeps only sample the motion for contacts; stop the clock where the boxes touched.
         space = self._space
-        v0 = v = self.speed
-        heading = self.heading
-        push = throttle * MAX_THROTTLE_ACCEL * (1.0 - v / TOP_SPEED) - brake * MAX_BRAKE_DECEL
-        for _ in range(SUBSTEPS):
-            a = push - DRAG * v
-            v = max(v + a * dts, 0.0)
-            w = v * curvature
-            ego.velocity = (v * math.cos(heading), v * math.sin(heading))
-            ego.angular_velocity = w
-            space.step(dts)
-            heading += w * dts
+        for substep in range(1, SUBSTEPS + 1):
+            space.step(DT / SUBSTEPS)
             if self._contact:
+                v1 = v0 + (v1 - v0) * (substep / SUBSTEPS)
+                ax, ay = ado.position
+                ah = ado.angle
                 break
         self.x, self.y = ego.position
         self.heading = ego.angle
-        self.accel = (v - v0) / DT
-        self.speed = v
-        if self._contact:
-            # Stop the clock where the boxes touched: record the ado where pymunk had it.
-            self.ado_x, self.ado_y = ado.position
-            self.ado_heading = ado.angle
-        else:
-            ado.position = (ax, ay)
-            ado.angle = ah
-            self.ado_x, self.ado_y, self.ado_heading = ax, ay, ah
+        self.accel = (v1 - v0) / DT
+        self.speed = v1
+        self.ado_x, self.ado_y, self.ado_heading = ax, ay, ah
         self.ado_s, self.ado_speed = ado_s, ado_v
         self.step_index += 1
         self.time = self.step_index * DT
-        self.s = self.path.project(self.x, self.y)
+        self.s = self.path.project(self.x, self.y, near=self.s)
         self.gap = geometry.box_gap(self.x, self.y, self.heading, self.ado_x, self.ado_y, self.ado_heading)
         self.visible = self._line_of_sight()
         if self._contact or self.gap <= 0.0:

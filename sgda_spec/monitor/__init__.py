@@ -1,2 +1,2 @@
-"""Monitor back ends of one compiled form: ``program`` lowers core formulas, ``offline`` runs them over
-whole traces with numpy."""
+"""Monitor back ends of one compiled form: ``program`` lowers core formulas into a ``Program``,
+which ``offline`` runs over whole traces with numpy and the other back ends run their own way."""

@@ -61,10 +61,6 @@ _INF = float("inf")
 _CHUNK_SAMPLES = 1 << 15
 
 
-def _rows_per_chunk(t: int) -> int:
-    return max(1, _CHUNK_SAMPLES // t)
-
-
 @dataclass(frozen=True)
 class Result:
     """One entry per selected output, in the order asked for: robustness ``(N, T)`` float64 (+/-inf
@@ -87,27 +83,14 @@ def run(program: Program, signals: Mapping[str, npt.ArrayLike], lengths: npt.Arr
     chosen = _chosen(program, outputs)
     batch = _Batch.of(program, signals, lengths)
     ops = [program.outputs[k] for k in chosen]
-    if batch.n <= _rows_per_chunk(batch.t):
-        values = _evaluate(program, batch, ops, stop=batch.t)
-        robustness: list[FloatArray] = []
-        satisfied: list[BoolArray] = []
-        handed_out: set[int] = set()
-        for i in ops:
-            rob, sat = values.rob[i], values.sat[i]
-            # Callers own what they get: no two results share memory, none views an internal array.
-            if i in handed_out or rob.base is not None:
-                rob = rob.copy()
-            if i in handed_out or sat.base is not None:
-                sat = sat.copy()
-            handed_out.add(i)
-            robustness.append(rob)
-            satisfied.append(sat)
-        return Result(tuple(robustness), tuple(satisfied))
+    spans = _demand(program.ops, ops, batch.t, batch.t)
     shape = (batch.n, batch.t)
+    # Fresh arrays for every output, filled chunk by chunk: no result shares memory with another
+    # (an op may pass its operand's array on, an output may be asked for twice) or with the input.
     result = Result(tuple(np.empty(shape, dtype=np.float64) for _ in ops),
                     tuple(np.empty(shape, dtype=np.bool_) for _ in ops))
-    for rows, chunk in batch.chunks():
-        values = _evaluate(program, chunk, ops, stop=batch.t)
+    for rows, chunk in batch.chunks(_widest(spans)):
+        values = _evaluate(program, chunk, spans)
         for rob, sat, i in zip(result.robustness, result.satisfied, ops, strict=True):
             rob[rows] = values.rob[i]
             sat[rows] = values.sat[i]
@@ -119,11 +102,12 @@ def run_at_zero(program: Program, signals: Mapping[str, npt.ArrayLike],
     """``(N, n_outputs)`` robustness and verdict at t = 0 only, identical to ``run``'s column 0.
     Only the samples that windows reaching t = 0 read are computed."""
     batch = _Batch.of(program, signals, lengths)
+    spans = _demand(program.ops, program.outputs, 1, batch.t)
     shape = (batch.n, len(program.outputs))
     robustness = np.empty(shape, dtype=np.float64)
     satisfied = np.empty(shape, dtype=np.bool_)
-    for rows, chunk in batch.chunks():
-        values = _evaluate(program, chunk, program.outputs, stop=1)
+    for rows, chunk in batch.chunks(_widest(spans)):
+        values = _evaluate(program, chunk, spans)
         for column, i in enumerate(program.outputs):
             robustness[rows, column] = values.rob[i][:, 0]
             satisfied[rows, column] = values.sat[i][:, 0]
@@ -191,10 +175,10 @@ class _Batch:
                              "the padded width")
         return cls(columns, lengths_int, width)
 
-    def chunks(self) -> Iterator[tuple[slice, _Batch]]:
-        """Row blocks small enough for their intermediates to stay in cache (a large batch runs
-        memory-bound otherwise), each with the rows it covers."""
-        step = _rows_per_chunk(self.t)
+    def chunks(self, width: int) -> Iterator[tuple[slice, _Batch]]:
+        """Row blocks whose intermediates, ``width`` samples a row, stay in cache (a large batch
+        runs memory-bound otherwise), each with the rows it covers."""
+        step = max(1, _CHUNK_SAMPLES // max(width, 1))
         if self.n <= step:
             yield slice(0, self.n), self
             return
@@ -221,9 +205,8 @@ class _Values:
     sat: list[Any]
 
 
-def _evaluate(program: Program, batch: _Batch, targets: Sequence[int], *, stop: int) -> _Values:
+def _evaluate(program: Program, batch: _Batch, spans: Sequence[tuple[int, int] | None]) -> _Values:
     ops = program.ops
-    spans = _demand(ops, targets, stop, batch.t)
     values = _Values([0] * len(ops), [None] * len(ops), [None] * len(ops), [None] * len(ops))
     # Padding samples may hold anything; what they produce is masked before it can reach a valid one.
     with np.errstate(all="ignore"):
@@ -234,6 +217,11 @@ def _evaluate(program: Program, batch: _Batch, targets: Sequence[int], *, stop: 
             values.start[i] = span[0]
             _compute(op, i, span[0], span[1], values, batch)
     return values
+
+
+def _widest(spans: Sequence[tuple[int, int] | None]) -> int:
+    """Samples a row of the widest op (about the widest intermediate, which sets the chunk size)."""
+    return max((stop - start for start, stop in filter(None, spans)), default=1)
 
 
 def _demand(ops: Sequence[Op], targets: Sequence[int], stop: int, t: int) -> list[tuple[int, int] | None]:

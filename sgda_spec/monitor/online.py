@@ -11,25 +11,26 @@ unbounded future operators, whose values no finite delay decides, are monitored.
 ``PartitionOnlineMonitor`` runs all properties of a spec together and reports each one's verdict and
 the partition cell once every property is decided, so a loop can end an episode early.
 
-How it works. Every op of the program becomes a stream node that, once warmed up, emits one value per
-update: the value of its own time ``n - h`` at update ``n``, ``h`` its horizon. Operands of a node whose
+How it works. Every op the outputs need becomes a stream node that, once warmed up, emits one value
+per update: the value of its own time ``n - h`` at update ``n``, ``h`` its horizon. Operands whose
 horizons differ are aligned by delay nodes (ring buffers), so each node reads all operands at one
-time. The nodes are closures over two flat lists (robustness and verdict slots) run in program order;
-an update allocates nothing but the list of input values. Per node and update the work is O(1)
-amortised and the memory O(window):
+time. The nodes are closures over two flat lists (robustness and verdict slots) run in program order,
+so an update allocates little more than the gathered input values and the returned tuple. Per node
+and update the work is O(1) amortised and the memory O(window):
 
 - bounded windows (always/eventually/historically/once) keep the running min (max) of the current
   block of ``w`` samples and the suffix mins of the previous block (van Herk/Gil-Werman online): the
-  window is one min of the two, and the suffixes are rebuilt once per block;
-- verdicts of windows keep the index of the last false (true) sample;
+  window is one min of the two, and the suffixes are rebuilt once per block; their verdicts count
+  the samples since the last false (true) one. A past window ``[lo:hi]`` reads its operand through a
+  node that shifts it ``lo`` samples back; an unbounded past window is a running min;
 - ``l until[0:w] r`` splits the window at the same block boundaries: the part inside the previous
   block is that block's backward ``until`` recurrence and suffix min of ``l``, rebuilt once per block,
   the part inside the current block a forward running until; ``until[a:b]`` is that at ``t + a``
   guarded by ``l`` holding on ``[t, t + a - 1]``, and ``since`` is the mirror image.
 
 At the end of the trace each node is fed its operands' remaining values and then padding (+inf and
-true for always and next, -inf and false for eventually and until's right operand): exactly the
-offline conventions, so no end-of-trace case is special.
+true for always, next and until's left operand, -inf and false for eventually and until's right
+operand): exactly the offline conventions, so no end-of-trace case is special.
 
 The verdict at time 0 is an interval abstraction of each op at the times time 0 depends on: the exact
 value once decided, an accumulator over the decided part of a future window (so ``always (gap > 0)``
@@ -45,6 +46,7 @@ from __future__ import annotations
 import difflib
 import enum
 import math
+import operator
 from collections import defaultdict
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -52,7 +54,7 @@ from typing import Any
 
 import numpy as np
 
-from sgda_spec.ast import SignalType
+from sgda_spec.ast import CompareOp, SignalType
 from sgda_spec.errors import TraceError
 from sgda_spec.monitor import offline
 from sgda_spec.monitor.program import (
@@ -409,64 +411,64 @@ def _shift_step(kind: str, R: list[float], B: list[bool], a: int, o: int) -> _St
     return step
 
 
-def _window_step(R: list[float], B: list[bool], a: int, o: int, width: int | None, *, negate: bool = False,
-                 lag: int = 0) -> _Step:
-    """A window over the input slot ``a``: the min (and conjunction of verdicts) of the last ``width``
-    inputs (all of them for None) after a delay of ``lag``, written to slot ``o``; with ``negate``
-    the max (and disjunction), computed as the min of negated values (negation is exact). Inputs
-    before the first count as +inf and true: a window cut at the start.
+def _window_step(R: list[float], B: list[bool], a: int, o: int, width: int, *, negate: bool = False) -> _Step:
+    """The min (and conjunction of verdicts) of the last ``width`` values of slot ``a``, written to
+    slot ``o``; with ``negate`` the max (and disjunction), computed as the min of negated values
+    (negation is exact). Values before the first count as +inf and true: a window cut at the start.
 
-    Amortised O(1): the running min of the current block of ``width`` inputs and the suffix mins
+    Amortised O(1): the running min of the current block of ``width`` values and the suffix mins
     of the previous block cover any window of ``width`` (van Herk/Gil-Werman); the suffixes are
     rebuilt when a block fills. The verdict holds unless a false one came within the window."""
-    size = 1 if width is None else width
-    block = [INF] * size
-    suffix = [INF] * (size + 1)
-    lagged, lagged_verdicts = [INF] * lag, [True] * lag
-    prefix, offset, count, last_false, pos = INF, 0, 0, -size - 1, 0
+    block = [INF] * width
+    after = [INF] * width  # after[i]: min of the previous block from offset i + 1 on
+    prefix, offset, age = INF, 0, width  # age: values since the last false one
+    last = width - 1
 
     def step() -> None:
-        nonlocal prefix, offset, count, last_false, pos
-        v, b = R[a], B[a]
+        nonlocal prefix, offset, age
+        i = offset
         if negate:
-            v, b = -v, not b
-        if lag:
-            i = pos
-            lagged[i], v = v, lagged[i]
-            lagged_verdicts[i], b = b, lagged_verdicts[i]
-            i += 1
-            pos = 0 if i == lag else i
-        k = count
-        count = k + 1
-        if not b:
-            last_false = k
-        if width is None:
+            v = -R[a]
+            age = 0 if B[a] else age + 1
+        else:
+            v = R[a]
+            age = age + 1 if B[a] else 0
+        if i:
             p = prefix
-            out = prefix = p if p <= v else v if v < p else p + v
-            verdict = last_false < 0
+            p = prefix = p if p <= v else v if v < p else p + v
         else:
-            if offset:
-                p = prefix
-                p = p if p <= v else v if v < p else p + v
-            else:
-                p = v
-            prefix = p
-            block[offset] = v
-            s = suffix[offset + 1]
-            out = s if s <= p else p if p < s else s + p
-            verdict = last_false <= k - width
-            offset += 1
-            if offset == width:
-                m = INF
-                for i in range(width - 1, -1, -1):
-                    x = block[i]
-                    m = m if m <= x else x if x < m else m + x
-                    suffix[i] = m
-                offset = 0
+            p = prefix = v
+        block[i] = v
+        x = after[i]
+        x = x if x <= p else p if p < x else x + p
+        if i == last:
+            m = INF
+            for j in range(last, 0, -1):
+                after[j - 1] = m = m if m <= (y := block[j]) else y if y < m else m + y
+            offset = 0
+        else:
+            offset = i + 1
         if negate:
-            R[o], B[o] = -out, not verdict
+            R[o], B[o] = -x, age < width
         else:
-            R[o], B[o] = out, verdict
+            R[o], B[o] = x, age >= width
+    return step
+
+
+def _running_step(R: list[float], B: list[bool], a: int, o: int, *, negate: bool = False) -> _Step:
+    """The min (conjunction) of every value of slot ``a`` so far; max (disjunction) with ``negate``."""
+    value, verdict = (-INF, False) if negate else (INF, True)
+
+    def step() -> None:
+        nonlocal value, verdict
+        v, m = R[a], value
+        if negate:
+            value = m if m >= v else v if v > m else m + v
+            verdict = verdict or B[a]
+        else:
+            value = m if m <= v else v if v < m else m + v
+            verdict = verdict and B[a]
+        R[o], B[o] = value, verdict
     return step
 
 
@@ -481,8 +483,13 @@ def _until_step(op: Until, R: list[float], B: list[bool], left: int, right: int,
         w = hi - lo
         core: _UntilCore | _SinceCore | _RunningSince | None = _UntilCore(w) if w else None
         if lo:
-            guarded = scratch()
-            guard = _window_step(R, B, left, guarded, lo, lag=w + 1)
+            lagged, guarded = scratch(), scratch()
+            lag = _delay_step(w + 1, R, B, left, lagged, fill=INF, fill_verdict=True)
+            window = _window_step(R, B, lagged, guarded, lo)
+
+            def guard() -> None:
+                lag()
+                window()
     else:
         # s(t) = min(min l[t-lo+1 .. t], (l since[0:hi-lo] r)(t - lo)).
         core = _RunningSince() if hi is None else _SinceCore(hi - lo) if hi > lo else None
@@ -778,15 +785,21 @@ def _operands(op: Op) -> tuple[int, ...]:
     raise TypeError(f"unknown op {op!r}")
 
 
+_OPPOSITE: dict[str, CompareOp] = {"<": ">=", ">=": "<", "<=": ">", ">": "<=", "==": "!=", "!=": "=="}
+
+
+def _check_output(program: Program, output: int) -> None:
+    if not 0 <= output < len(program.outputs):
+        raise IndexError(f"output {output!r} out of range for a program with {len(program.outputs)} outputs")
+
+
 class _Engine:
     """The stream nodes, pins and input checks for some outputs of a program."""
 
     def __init__(self, program: Program, outputs: Sequence[int],
                  signal_types: Mapping[str, SignalType] | None) -> None:
         for k in outputs:
-            if not 0 <= k < len(program.outputs):
-                raise IndexError(f"output {k!r} out of range for a program with "
-                                 f"{len(program.outputs)} outputs")
+            _check_output(program, k)
         self.program = program
         ops = program.ops
         self.horizons = _horizons(ops)
@@ -799,16 +812,17 @@ class _Engine:
         reach = sorted(_reachable(ops, [program.outputs[k] for k in outputs]))
         # Input slots first, in signal order, so that an update stores its values with one slice.
         loads = sorted((op.name, i) for i in reach if isinstance(op := ops[i], Load))
-        for name, i in loads:
+        for _, i in loads:
             self.slots[i] = slot = self._slot()
             self.nodes.append(_Node(slot, 0, 0, None, (), ()))
         self.signals = tuple(name for name, _ in loads)
-        for i in reach:
-            if self.horizons[i] is not None and i not in self.slots:
-                self._stream(i, ops[i])
+        # Streams are built on demand, operands first: for the outputs the update returns, and for
+        # whatever the verdict pins capture or accumulate.
+        for k in outputs:
+            if self.horizons[program.outputs[k]] is not None:
+                self.stream(program.outputs[k])
         types = signal_types or {}
         self.types: tuple[SignalType, ...] = tuple(types.get(name, "float") for name in self.signals)
-        self.all_float = all(t == "float" for t in self.types)
 
         self.ctx = _Context()
         self._pins: dict[tuple[int, int], _Pin] = {}
@@ -838,11 +852,13 @@ class _Engine:
 
     def _aligned(self, operands: Sequence[int]) -> tuple[tuple[int, ...], int]:
         """Slots that hold every operand at one common time, and that time's horizon."""
-        timed = [self.horizons[a] for a in operands if self.slots[a] not in self.constants]
+        streams = [self.stream(a) for a in operands]
+        timed = [self.horizons[a] for a, slot in zip(operands, streams, strict=True)
+                 if slot not in self.constants]
         m = max((h for h in timed if h is not None), default=0)
         slots = []
-        for a in operands:
-            slot, h = self.slots[a], self.horizons[a]
+        for a, slot in zip(operands, streams, strict=True):
+            h = self.horizons[a]
             assert h is not None, "streamed ops have finite horizons"
             if slot not in self.constants and h < m:
                 slot = self._delay(slot, h, m - h)
@@ -859,10 +875,34 @@ class _Engine:
                                     ((0.0, False),)))
         return found
 
+    def _shifted(self, slot: int, horizon: int, samples: int, negate: bool) -> int:
+        """A node holding slot's value ``samples`` earlier, or the window's neutral element before
+        the start. Unlike an alignment delay it keeps the horizon: it is a past-time operator."""
+        out = self._slot()
+        fill, fill_verdict = (-INF, False) if negate else (INF, True)
+        self.nodes.append(_Node(out, horizon, horizon,
+                                _delay_step(samples, self.R, self.B, slot, out, fill=fill,
+                                            fill_verdict=fill_verdict), (slot,), ()))
+        return out
+
+    def stream(self, i: int) -> int:
+        """The slot of op ``i``'s stream, built (with its operands') if need be."""
+        slot = self.slots.get(i)
+        if slot is None:
+            self._stream(i, self.program.ops[i])
+            slot = self.slots[i]
+        return slot
+
     def _stream(self, i: int, op: Op) -> None:
         R, B = self.R, self.B
         h = self.horizons[i]
         assert h is not None
+        ops = self.program.ops
+        if isinstance(op, Negation) and isinstance(inner := ops[op.operand], Predicate) and all(
+                isinstance(ops[a], Load | Const) for a in (inner.left, inner.right)):
+            # not (a < b) is a >= b, with robustness -(b - a) = a - b exactly, when neither side can be
+            # NaN (inputs never are): one node instead of two.
+            op = Predicate(_OPPOSITE[inner.op], inner.left, inner.right)
         match op:
             case Const(value=v):
                 self.slots[i] = slot = self._slot(v)
@@ -900,9 +940,14 @@ class _Engine:
                     assert hi is not None, "unbounded future windows have no stream"
                     step = _window_step(R, B, inputs[0], o, hi - lo + 1, negate=negate)
                 else:
-                    # At input time k the window is [k - hi, k - lo]: the inputs delayed by lo.
-                    width = None if hi is None else hi - lo + 1
-                    step = _window_step(R, B, inputs[0], o, width, negate=negate, lag=lo)
+                    # The window [k - hi, k - lo] at input time k: a window of hi - lo + 1 over the
+                    # operand shifted back by lo (empty before the start).
+                    a = inputs[0]
+                    if lo:
+                        a = self._shifted(a, m, lo, negate)
+                        inputs = (a,)
+                    step = (_running_step(R, B, a, o, negate=negate) if hi is None
+                            else _window_step(R, B, a, o, hi - lo + 1, negate=negate))
                 pads = ((-INF, False),) if negate else ((INF, True),)
             case Until():
                 step = _until_step(op, R, B, inputs[0], inputs[1], o, self._slot)
@@ -922,16 +967,19 @@ class _Engine:
 
     def _make_pin(self, i: int, tau: int) -> _Pin:
         op = self.program.ops[i]
-        slot = self.slots.get(i)
-        if slot is not None and slot in self.constants:
-            return _Exact(self.R[slot], self.B[slot])
-        inner = self._structure(i, op, tau)
         h = self.horizons[i]
         if h is None:
+            inner = self._structure(i, op, tau)
             assert inner is not None, "ops of unbounded horizon are temporal"
             return inner
-        assert slot is not None
-        pin = _Captured(inner)
+        slot = self.stream(i)
+        if slot in self.constants:
+            return _Exact(self.R[slot], self.B[slot])
+        # Nothing is known before the capture of an op decided by the first update, or of a negated
+        # comparison (decided with the comparison).
+        early = tau + h > 0 and not (isinstance(op, Negation)
+                                     and isinstance(self.program.ops[op.operand], Predicate))
+        pin = _Captured(self._structure(i, op, tau) if early else None)
         self._captures[tau + h].append((pin, slot, tau))
         return pin
 
@@ -948,8 +996,9 @@ class _Engine:
                 if h is None:
                     return self._fallback(i, tau)
                 first, last = tau + lo, None if hi is None else tau + hi
-                acc = _WindowAcc(kind == "always", first, last, self.slots[a], self.R, self.B)
-                self._accumulate(acc, (self.slots[a],), h, first, last)
+                slot = self.stream(a)
+                acc = _WindowAcc(kind == "always", first, last, slot, self.R, self.B)
+                self._accumulate(acc, (slot,), h, first, last)
                 return acc
             case Window(op=kind, operand=a, lo=lo, hi=hi):
                 times = range(0 if hi is None else max(0, tau - hi), tau - lo + 1)
@@ -1012,66 +1061,76 @@ class _Engine:
 
     def _update_fast(self) -> None:
         ctx = self.ctx
-        ctx.fast = (ctx.count >= self.steady and self.event_step < 0 and not self.active and self.trace is None
-                    and not ctx.ended)
+        ctx.fast = (ctx.count >= self.steady and self.event_step < 0 and not self.active
+                    and self.trace is None and not ctx.ended)
 
     def updater(self, output: int | None, delay: int | None) -> Callable[..., Sample | None]:
         """The update function: checks a sample, takes it and returns the sample of slot ``output``
         decided now (see ``OnlineMonitor.update``). Built as one closure over the engine's lists,
         since its cost is most of the per-update time once warmed up."""
         ctx, R, B, steps = self.ctx, self.R, self.B, self.steps
-        names, kinds, count = self.signals, self.types, len(self.signals)
-        all_float = all(kind == "float" for kind in kinds)
+        names, count = self.signals, len(self.signals)
+        all_float = all(kind == "float" for kind in self.types)
+        coerce = self._coerce_all
+        # One C call gathers the values: a tuple, or the value itself for a single signal.
+        gather: Callable[[Mapping[str, Any]], Any] = operator.itemgetter(*names) if names else (lambda _: ())
+        single = count == 1 and all_float
         period = self.program.period
-        tolerance = UNIFORM_TOLERANCE * period
+        low, high = period * (1 - UNIFORM_TOLERANCE), period * (1 + UNIFORM_TOLERANCE)
         ring = [0.0] * (delay + 1 if delay is not None else 1)
         size = len(ring)
         slow = self._advance
+        bad_time = self._bad_time
+        mode = 0 if delay is None or output is None else 1 if delay == 0 else 2
 
         def update(t: float, /, **signals: Any) -> Sample | None:
             n = ctx.count
             try:
-                values = [signals[name] for name in names]
-            except KeyError:
-                raise self._missing(signals, n) from None
-            if all_float:
-                for v in values:
-                    if type(v) is not float or v != v:
-                        values = [self._coerce(v, name, kind, n) for v, name, kind in zip(values, names, kinds)]
-                        break
-            else:
-                values = [self._coerce(v, name, kind, n) for v, name, kind in zip(values, names, kinds)]
-            try:
                 if n:
-                    d = t - ctx.last_time - period
-                    if not -tolerance <= d <= tolerance:
-                        raise self._bad_time(t, n)
+                    if not low <= t - ctx.last_time <= high:
+                        raise bad_time(t, n)
                 elif not math.isfinite(t):
                     raise TraceError(f"time is {t!r}", signal="time", sample=0)
             except TypeError:
                 raise TraceError(f"time must be a number, got {type(t).__name__}", signal="time",
                                  sample=n) from None
-            R[:count] = values
+            try:
+                values = gather(signals)
+            except KeyError:
+                raise self._missing(signals, n) from None
+            if single:
+                if type(values) is not float or values != values:
+                    values = coerce((values,), n)[0]
+                R[0] = values
+            else:
+                if all_float:
+                    for v in values:
+                        if type(v) is not float or v != v:
+                            values = coerce(values, n)
+                            break
+                else:
+                    values = coerce(values if count > 1 else (values,), n)
+                R[:count] = values
             if ctx.fast:
                 for step in steps:
                     step()
                 ctx.count = n + 1
             else:
-                slow(n, values)
+                slow(n, R[:count])
             ctx.last_time = t
-            if delay is None or output is None:
+            if mode == 1:
+                return t, R[output], B[output]  # type: ignore[index]
+            if mode == 0:
                 return None
-            if not delay:
-                return t, R[output], B[output]
             ring[n % size] = t
-            if n < delay:
+            if n < size - 1:
                 return None
-            return ring[(n + 1) % size], R[output], B[output]
+            return ring[(n + 1) % size], R[output], B[output]  # type: ignore[index]
 
         self.times = ring
         return update
 
-    def _advance(self, n: int, values: list[float]) -> None:
+    def _advance(self, n: int, values: Sequence[float]) -> None:
         """Update ``n`` while warming up, with accumulators or events, or keeping the trace."""
         if n >= self.steady:
             for step in self.steps:
@@ -1089,7 +1148,7 @@ class _Engine:
             for acc in self.active:
                 acc.feed()
         if self.trace is not None:
-            self.trace.append(values)
+            self.trace.append(list(values))
         self.ctx.count = n + 1
         self._update_fast()
 
@@ -1171,6 +1230,10 @@ class _Engine:
         hint = f"did you mean {close[0]!r}?" if close else f"every update needs {', '.join(self.signals)}"
         return TraceError("missing signal", signal=name, sample=n, hint=hint)
 
+    def _coerce_all(self, values: Sequence[Any], n: int) -> tuple[float, ...]:
+        return tuple(self._coerce(v, name, kind, n) for v, name, kind in zip(values, self.signals, self.types,
+                                                                             strict=True))
+
     def _coerce(self, value: Any, name: str, kind: SignalType, n: int) -> float:
         if isinstance(value, str | bytes):
             raise TraceError(f"expected a number, got {value!r}", signal=name, sample=n)
@@ -1198,8 +1261,11 @@ class _Engine:
             hint=f"updates must come every {period:g} time units (within {UNIFORM_TOLERANCE:.0%}); "
                  "monitor a resampled stream or compile for another period")
 
+    def values(self) -> tuple[_Abstract, ...]:
+        return tuple(root.value(self.ctx) for root in self.roots)
+
     def verdicts(self) -> tuple[Verdict, ...]:
-        return tuple(_verdict(root.value(self.ctx)) for root in self.roots)
+        return tuple(_verdict(value) for value in self.values())
 
 
 # --------------------------------------------------------------------------------------------------
@@ -1211,22 +1277,19 @@ class OnlineMonitor:
 
     ``program`` is a compiled program and ``output`` the position of the formula in
     ``program.outputs``; ``signal_types`` (signal name -> "float" / "int" / "bool") makes updates
-    check int and bool values like trace files are checked. Keys of an update that the formula does
+    check int and bool values as trace files are checked. Keys of an update that the formula does
     not read are ignored."""
-
-    __slots__ = ("_engine", "_output", "_program", "_slot", "_times", "_types", "delay")
 
     def __init__(self, program: Program, output: int = 0, *,
                  signal_types: Mapping[str, SignalType] | None = None) -> None:
+        _check_output(program, output)
         self._program = program
         self._output = output
         self._types = dict(signal_types) if signal_types is not None else None
-        self._engine = _Engine(program, (output,), self._types)
         #: Samples between a sample and the update that decides it; None for unbounded future
         #: formulas, which ``update`` never decides (see ``verdict``).
         self.delay: int | None = program.future_horizon(output)
-        self._slot = self._engine.slots.get(program.outputs[output]) if self.delay is not None else None
-        self._times: list[float] = [0.0] * (self.delay + 1 if self.delay is not None else 1)
+        self.reset()
 
     def __repr__(self) -> str:
         return f"<OnlineMonitor delay={self.delay} samples={self.samples}>"
@@ -1256,21 +1319,7 @@ class OnlineMonitor:
         decided now (``delay`` samples back), or None while the first ``delay`` samples are not
         decided (always None for unbounded formulas). Times must advance by the period; a bad sample
         raises ``TraceError`` and leaves the monitor as it was."""
-        engine = self._engine
-        values = engine.check(t, signals)
-        engine.advance(t, values)
-        delay = self.delay
-        if delay is None:
-            return None
-        n = engine.ctx.count - 1
-        slot = self._slot
-        if delay == 0:
-            return (t, engine.R[slot], engine.B[slot]) if slot is not None else None
-        times = self._times
-        times[n % (delay + 1)] = t
-        if n < delay:
-            return None
-        return times[(n + 1) % (delay + 1)], engine.R[slot], engine.B[slot]  # type: ignore[index]
+        return self._update(t, **signals)  # replaced per instance by the engine's closure (reset)
 
     def finish(self) -> list[Sample]:
         """Ends the trace: the samples not yet decided, with the offline end-of-trace conventions
@@ -1284,7 +1333,7 @@ class OnlineMonitor:
         owed = tails.get(self._slot, [])
         size = self.delay + 1
         first = count - len(owed)
-        return [(self._times[k % size], r, b) for k, (r, b) in zip(range(first, count), owed, strict=True)]
+        return [(engine.times[k % size], r, b) for k, (r, b) in zip(range(first, count), owed, strict=True)]
 
     @property
     def verdict(self) -> Verdict:
@@ -1293,9 +1342,12 @@ class OnlineMonitor:
 
     def reset(self) -> None:
         """Forgets the trace, to monitor another one."""
-        self._engine = _Engine(self._program, (self._output,), self._types)
-        if self.delay is not None:
-            self._slot = self._engine.slots.get(self._program.outputs[self._output])
+        self._engine = engine = _Engine(self._program, (self._output,), self._types)
+        self._slot = engine.slots.get(self._program.outputs[self._output]) if self.delay is not None else None
+        self._update = engine.updater(self._slot, self.delay)
+        # The closure itself, not a method calling it: a second call with **signals would cost about
+        # as much as the monitor's own work per update.
+        self.update = self._update  # type: ignore[method-assign]
 
 
 @dataclass(frozen=True, slots=True)
@@ -1335,7 +1387,8 @@ class PartitionOnlineMonitor:
     """All outputs of a program (a spec's properties, in order) monitored together: each update
     returns every property's verdict at time 0 and, once all are decided, the partition cell."""
 
-    __slots__ = ("_engine", "_program", "_types", "names")
+    __slots__ = ("_engine", "_last", "_program", "_types", "_update", "names")
+    _last: tuple[tuple[_Abstract, ...], PartitionVerdict] | None
 
     def __init__(self, program: Program, *, names: Sequence[str] | None = None,
                  signal_types: Mapping[str, SignalType] | None = None) -> None:
@@ -1345,7 +1398,7 @@ class PartitionOnlineMonitor:
             raise ValueError(f"{len(self.names)} names for {count} outputs")
         self._program = program
         self._types = dict(signal_types) if signal_types is not None else None
-        self._engine = _Engine(program, range(count), self._types)
+        self.reset()
 
     def __repr__(self) -> str:
         return f"<PartitionOnlineMonitor {', '.join(self.names)}: samples={self.samples}>"
@@ -1374,8 +1427,7 @@ class PartitionOnlineMonitor:
 
     def update(self, t: float, /, **signals: float) -> PartitionVerdict:
         """Takes the sample at time ``t``; checks as ``OnlineMonitor.update``."""
-        engine = self._engine
-        engine.advance(t, engine.check(t, signals))
+        self._update(t, **signals)
         return self.verdict
 
     def finish(self) -> PartitionVerdict:
@@ -1385,7 +1437,16 @@ class PartitionOnlineMonitor:
 
     @property
     def verdict(self) -> PartitionVerdict:
-        return PartitionVerdict(self.names, self._engine.verdicts())
+        # Most updates change no bound (an always's minimum falls rarely): reuse the last verdict.
+        values = self._engine.values()
+        last = self._last
+        if last is None or last[0] != values:
+            last = (values, PartitionVerdict(self.names, tuple(_verdict(v) for v in values)))
+            self._last = last
+        return last[1]
 
     def reset(self) -> None:
+        """Forgets the trace, to monitor another one."""
         self._engine = _Engine(self._program, range(len(self._program.outputs)), self._types)
+        self._update = self._engine.updater(None, None)
+        self._last = None

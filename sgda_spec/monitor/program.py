@@ -190,12 +190,14 @@ class _Builder:
     def __init__(self, period: float) -> None:
         self.period = period
         self.ops: list[Op] = []
-        self.index: dict[Op, int] = {}
+        self.index: dict[object, int] = {}
 
     def emit(self, op: Op) -> int:
-        found = self.index.get(op)
+        # 0.0 == -0.0, but x / -0.0 is -inf: constants are told apart by their sign too.
+        key = (op, math.copysign(1.0, op.value)) if isinstance(op, Const) else op
+        found = self.index.get(key)
         if found is None:
-            found = self.index[op] = len(self.ops)
+            found = self.index[key] = len(self.ops)
             self.ops.append(op)
         return found
 

@@ -167,7 +167,8 @@ def _deterministic_torch(threads: int) -> Iterator[None]:
 def _mlp(sizes: Sequence[int], generator: torch.Generator) -> torch.nn.Sequential:
     modules: list[torch.nn.Module] = []
     for i, (n_in, n_out) in enumerate(itertools.pairwise(sizes)):
-        layer = torch.nn.Linear(n_in, n_out, dtype=torch.float32)
+        # Built on the meta device, so construction draws nothing from torch's global generator.
+        layer = torch.nn.Linear(n_in, n_out, dtype=torch.float32, device="meta").to_empty(device="cpu")
         # torch's default Linear initialisation, drawn from our generator instead of the global one.
         with torch.no_grad():
             torch.nn.init.kaiming_uniform_(layer.weight, a=math.sqrt(5), generator=generator)

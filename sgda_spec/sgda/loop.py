@@ -174,19 +174,20 @@ def _episode_seeds(rng: np.random.Generator, n: int) -> list[int]:
     return [int(s) for s in rng.integers(0, 2**31 - 1, size=n)]
 
 
-Reporter = Callable[[str, str, int, int], None]
-"""(job, stage, done, total): progress of a job's current stage."""
+Reporter = Callable[[str, int, int], None]
+"""(stage, done, total): progress of the running job's current stage."""
 _reporter: Reporter | None = None
 
 
 def set_reporter(reporter: Reporter | None) -> None:
+    """Where the running job reports its progress (the runner sets one per job)."""
     global _reporter
     _reporter = reporter
 
 
-def _notify(job: str, stage: str, done: int = 0, total: int = 0) -> None:
+def _notify(stage: str, done: int = 0, total: int = 0) -> None:
     if _reporter is not None:
-        _reporter(job, stage, done, total)
+        _reporter(stage, done, total)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -251,16 +252,16 @@ def _demonstrate(
 
 
 def _train(
-    ctx: _Context, job: str, data: Sequence[dict[str, np.ndarray]], seed: int, timer: _Timer
+    ctx: _Context, prefix: str, data: Sequence[dict[str, np.ndarray]], seed: int, timer: _Timer
 ) -> BCPolicy:
     observations = np.concatenate([d["observations"] for d in data])
     actions = np.concatenate([d["actions"] for d in data])
     epochs = ctx.config.learner.epochs
 
     def progress(epoch: int, total: int) -> None:
-        _notify(job, f"training on {observations.shape[0]} pairs", epoch, total)
+        _notify(f"{prefix}training on {observations.shape[0]} pairs, epoch", epoch, total)
 
-    _notify(job, f"training on {observations.shape[0]} pairs", 0, epochs)
+    _notify(f"{prefix}training on {observations.shape[0]} pairs, epoch", 0, epochs)
     start = time.perf_counter()
     policy = train_bc(
         observations,
@@ -284,18 +285,17 @@ def _composition(cells: np.ndarray, n_cells: int) -> list[int]:
 
 def job_initial(ctx: _Context, seed: int) -> dict[str, Any]:
     """The seed's initial data set (expert demonstrations from the prior) and the learner trained on it."""
-    job = f"seed{seed}/{INITIAL}"
     env, spec = ctx.problem.environment(), ctx.problem.specification()
     n_cells = cell_count(spec)
     timer = _Timer()
     rng = _generator(seed, "initial")
     conditions = env.space.sample(rng, ctx.config.initial_episodes)
     seeds = _episode_seeds(rng, len(conditions))
-    _notify(job, f"{len(conditions)} expert demonstrations")
+    _notify(f"{len(conditions)} expert demonstrations")
     demos = timer.run("expert episodes", lambda: _demonstrate(env, conditions, seeds))
     outcomes = timer.run("classification", lambda: classify(spec, demos))
     data = store.pack_episodes(demos)
-    policy = _train(ctx, job, [data], derive_seed(seed, "initial", "train"), timer)
+    policy = _train(ctx, "", [data], derive_seed(seed, "initial", "train"), timer)
     with store.checkpoint(_initial_dir(ctx, seed)) as tmp:
         store.write_arrays(tmp / "data.npz", data)
         policy.save(tmp / "model.pt")
@@ -343,7 +343,6 @@ def _arm_round(
     previous: tuple[np.ndarray, np.ndarray] | None,
     data: list[dict[str, np.ndarray]],
 ) -> None:
-    job = f"seed{seed}/{method}"
     config = ctx.config
     n_cells = cell_count(spec)
     timer = _Timer()
@@ -356,14 +355,20 @@ def _arm_round(
         chosen = env.space.sample(rng, m)
         chosen_seeds = _episode_seeds(rng, m)
     else:
-        probe = LearnerProbe(env, policy, spec, bonus_points=config.sampling.bonus_points)
+        probe = LearnerProbe(
+            env,
+            policy,
+            spec,
+            bonus_points=config.sampling.bonus_points,
+            bonus_time_scale=config.sampling.bonus_time_scale,
+        )
         n_seed = min(config.sampling.seeding_size(k), k)
         # The seeding draws depend on (seed, round) only: every method of a round starts from the same ones.
         seeding_rng = _generator(seed, "seeding", r)
         seeding = env.space.sample(seeding_rng, n_seed)
-        _notify(job, f"round {r + 1}: {n_seed} learner episodes from the prior")
+        _notify(f"round {r + 1}: {n_seed} learner episodes from the prior")
         seeded = prior_pool(probe, seeding, _episode_seeds(seeding_rng, n_seed))
-        _notify(job, f"round {r + 1}: {k - n_seed} guided samples")
+        _notify(f"round {r + 1}: {k - n_seed} guided samples")
         guided_rng = _generator(seed, method, r, "guided")
         sampler_seed = derive_seed(seed, method, r, "sampler")
         start = time.perf_counter()
@@ -410,11 +415,13 @@ def _arm_round(
             "attempts": pool.attempts,
             "selected": index,
         }
-    _notify(job, f"round {r + 1}: {m} expert demonstrations")
+    _notify(f"round {r + 1}: {m} expert demonstrations")
     demos = timer.run("expert episodes", lambda: _demonstrate(env, chosen, chosen_seeds))
     expert = timer.run("classification", lambda: classify(spec, demos))
     new_data = store.pack_episodes(demos)
-    new_policy = _train(ctx, job, [*data, new_data], derive_seed(seed, method, r, "train"), timer)
+    new_policy = _train(
+        ctx, f"round {r + 1}: ", [*data, new_data], derive_seed(seed, method, r, "train"), timer
+    )
     state |= {
         "conditions": chosen,
         "seeds": chosen_seeds,
@@ -463,7 +470,7 @@ def job_test_chunk(ctx: _Context, index: int) -> dict[str, Any]:
     rng = _generator(ctx.config.test_seed, "test", index)
     conditions = env.space.sample(rng, ctx.config.test_chunk)
     seeds = _episode_seeds(rng, len(conditions))
-    _notify(f"test/chunk{index}", f"{len(conditions)} expert episodes")
+    _notify(f"{len(conditions)} expert episodes")
     episodes = timer.run("expert episodes", lambda: rollouts(env, Expert.REFERENCE, conditions, seeds))
     outcomes = timer.run("classification", lambda: classify(spec, episodes))
     arrays, summary = _chunk_paths(ctx, index)
@@ -561,7 +568,7 @@ def job_evaluate(ctx: _Context, seed: int, learner: str) -> dict[str, Any]:
     policy = BCPolicy.load(_model_path(ctx, seed, learner))
     meta = store.read_json(_test_dir(ctx) / "testset.json")
     arrays = store.read_arrays(_test_dir(ctx) / "testset.npz")
-    _notify(f"seed{seed}/{learner}", f"evaluating on {len(meta['seeds'])} test episodes")
+    _notify(f"evaluating on {len(meta['seeds'])} test episodes")
     episodes = timer.run("learner episodes", lambda: rollouts(env, policy, meta["conditions"], meta["seeds"]))
     outcomes = timer.run("classification", lambda: classify(spec, episodes))
     expert_cells = np.asarray(arrays["cells"], dtype=np.int64)

@@ -6,6 +6,7 @@ uninterrupted one and the report can be rebuilt at any time.
 
 from __future__ import annotations
 
+import io
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -35,6 +36,25 @@ def _stats(values: Sequence[float | None]) -> dict[str, Any]:
     }
 
 
+RARE = 0.05
+"""A cell is rare when the expert lands in it in less than this fraction of prior draws."""
+
+
+def rare_cells(draw_counts: Sequence[int], test_counts: Sequence[int]) -> list[int]:
+    """Cells the expert reaches under the prior, but rarely, and that the test set holds."""
+    draws = max(1, sum(draw_counts))
+    return [c for c, n in enumerate(draw_counts) if 0 < n < RARE * draws and test_counts[c] > 0]
+
+
+def _mean(values: Sequence[float | None]) -> float | None:
+    finite = [v for v in values if v is not None and math.isfinite(v)]
+    return float(np.mean(finite)) if finite else None
+
+
+def _difference(a: float | None, b: float | None) -> float | None:
+    return None if a is None or b is None else a - b
+
+
 def _timings(paths: Sequence[Path]) -> dict[str, float]:
     total: dict[str, float] = {}
     for path in paths:
@@ -57,6 +77,8 @@ def collect(root: Path, problem: Problem, config: ExperimentConfig, spec: Specif
         for i in range(n_cells)
     ]
     test = store.read_json(root / "test" / "testset.json")
+    present = [c for c in range(n_cells) if test["counts"][c] > 0]
+    rare = rare_cells(test["draw_counts"], test["counts"])
     learners = (INITIAL, *config.methods)
     methods: dict[str, Any] = {}
     state_files: list[Path] = sorted((root / "test").glob("chunk*.json"))
@@ -73,6 +95,9 @@ def collect(root: Path, problem: Problem, config: ExperimentConfig, spec: Specif
                 key: evaluation[key]
                 for key in ("outcome_matching", "per_cell", "dtw_mean", "dtw_median", "l1")
             }
+            rates = evaluation["per_cell"]
+            per_seed[str(seed)]["cell_macro"] = _mean([rates[c] for c in present])
+            per_seed[str(seed)]["rare_macro"] = _mean([rates[c] for c in rare])
             states = [root / f"seed{seed}" / INITIAL / "state.json"]
             if learner != INITIAL:
                 states += [
@@ -91,6 +116,8 @@ def collect(root: Path, problem: Problem, config: ExperimentConfig, spec: Specif
             "seeds": per_seed,
             "summary": {
                 "outcome_matching": _stats([r["outcome_matching"] for r in rows]),
+                "cell_macro": _stats([r["cell_macro"] for r in rows]),
+                "rare_macro": _stats([r["rare_macro"] for r in rows]),
                 "dtw_mean": _stats([r["dtw_mean"] for r in rows]),
                 "l1": _stats([r["l1"] for r in rows]),
                 "per_cell": [_stats([r["per_cell"][c] for r in rows]) for c in range(n_cells)],
@@ -105,16 +132,18 @@ def collect(root: Path, problem: Problem, config: ExperimentConfig, spec: Specif
         for other in config.methods:
             if other == "sgda":
                 continue
-            diffs = [
-                methods["sgda"]["seeds"][str(s)]["outcome_matching"]
-                - methods[other]["seeds"][str(s)]["outcome_matching"]
-                for s in config.seeds
-            ]
-            comparison[other] = {
-                "outcome_matching_difference": _stats(diffs),
-                "sgda_better_seeds": int(sum(d > 0 for d in diffs)),
-                "seeds": len(diffs),
-            }
+            comparison[other] = {"seeds": len(config.seeds)}
+            for metric in ("outcome_matching", "rare_macro"):
+                diffs = [
+                    _difference(
+                        methods["sgda"]["seeds"][str(s)][metric], methods[other]["seeds"][str(s)][metric]
+                    )
+                    for s in config.seeds
+                ]
+                comparison[other][f"{metric}_difference"] = _stats(diffs)
+                comparison[other][f"{metric}_sgda_better_seeds"] = int(
+                    sum(d is not None and d > 0 for d in diffs)
+                )
     return {
         "problem": problem.description,
         "config": config.to_json(),
@@ -126,6 +155,7 @@ def collect(root: Path, problem: Problem, config: ExperimentConfig, spec: Specif
             "draws": test["draws"],
             "draw_counts": test["draw_counts"],
             "short_cells": test["short_cells"],
+            "rare_cells": rare,
             "unreached_cells": test["unreached_cells"],
             "min_per_cell": config.test_min_per_cell,
         },
@@ -182,7 +212,8 @@ def markdown(results: dict[str, Any]) -> str:
     cells = results["cells"]
     names = results["properties"]
     seeds = config["seeds"]
-    problem = ", ".join(f"{k}={v}" for k, v in results["problem"].items() if k != "spec_text")
+    problem = ", ".join(f"{k}={v}" for k, v in results["problem"].items())
+    rare = results["test_set"]["rare_cells"]
     lines = [
         "# SGDA experiment",
         "",
@@ -196,11 +227,19 @@ def markdown(results: dict[str, Any]) -> str:
         "",
         "## Overall",
         "",
-        "| Method | Outcome matching | DTW distance | L1 test loss | Expert episodes |",
-        "|---|---|---|---|---|",
+        "Outcome matching over all test episodes; averaged over the expert cells (each cell counts the "
+        f"same); averaged over the rare cells (under {100 * RARE:.0f}% of the expert's prior outcomes: "
+        f"{', '.join(_marks(cells[c]['holds']) for c in rare) or 'none'}). DTW between expert and learner "
+        "ego paths (m), L1 on the expert's test state-action pairs.",
+        "",
+        "| Method | Outcome matching | Cell-averaged | Rare cells | DTW distance | L1 test loss "
+        "| Expert episodes |",
+        "|---|---|---|---|---|---|---|",
     ]
     rows = [*methods, INITIAL]
     best_match = _best([table[m]["summary"]["outcome_matching"]["mean"] for m in methods], high=True)
+    best_macro = _best([table[m]["summary"]["cell_macro"]["mean"] for m in methods], high=True)
+    best_rare = _best([table[m]["summary"]["rare_macro"]["mean"] for m in methods], high=True)
     best_dtw = _best([table[m]["summary"]["dtw_mean"]["mean"] for m in methods], high=False)
     best_l1 = _best([table[m]["summary"]["l1"]["mean"] for m in methods], high=False)
     for i, m in enumerate(rows):
@@ -212,6 +251,8 @@ def markdown(results: dict[str, Any]) -> str:
 
         lines.append(
             f"| {table[m]['label']} | {mark(_pct(summary['outcome_matching']), best_match)} | "
+            f"{mark(_pct(summary['cell_macro']), best_macro)} | "
+            f"{mark(_pct(summary['rare_macro']), best_rare)} | "
             f"{mark(_num(summary['dtw_mean'], 1), best_dtw)} | {mark(_num(summary['l1'], 3), best_l1)} | "
             f"{', '.join(str(q) for q in queries)} |"
         )
@@ -245,13 +286,19 @@ def markdown(results: dict[str, Any]) -> str:
             "Cells below the minimum: " + ", ".join(f"{cells[c]['label']} ({counts[c]})" for c in short) + "."
         )
     if results["sgda_vs"]:
-        lines += ["", "## SGDA against each baseline (outcome matching, per seed)", ""]
-        lines += ["| Baseline | SGDA minus baseline | Seeds where SGDA is better |", "|---|---|---|"]
+        lines += ["", "## SGDA against each baseline (paired by seed)", ""]
+        lines += [
+            "| Baseline | Outcome matching: SGDA minus baseline | SGDA better | "
+            "Rare cells: SGDA minus baseline | SGDA better |",
+            "|---|---|---|---|---|",
+        ]
         for other, row in results["sgda_vs"].items():
-            diff = row["outcome_matching_difference"]
+            overall, rare_diff = row["outcome_matching_difference"], row["rare_macro_difference"]
             lines.append(
-                f"| {table[other]['label']} | {_num(_scaled(diff, 100.0), 1)}"
-                f" points | {row['sgda_better_seeds']} of {row['seeds']} |"
+                f"| {table[other]['label']} | {_num(_scaled(overall, 100.0), 1)} points | "
+                f"{row['outcome_matching_sgda_better_seeds']} of {row['seeds']} seeds | "
+                f"{_num(_scaled(rare_diff, 100.0), 1)} points | "
+                f"{row['rare_macro_sgda_better_seeds']} of {row['seeds']} seeds |"
             )
     lines += [
         "",
@@ -295,6 +342,16 @@ def _short_label(holds: Sequence[bool]) -> str:
     return "∧".join(f"{j + 1}" if h else f"¬{j + 1}" for j, h in enumerate(holds))
 
 
+def _save(fig: Any, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=120)
+    plt.close(fig)
+    store.write_bytes(path, buffer.getvalue())
+    return path
+
+
 def plots(results: dict[str, Any], directory: Path) -> list[Path]:
     import matplotlib
 
@@ -326,10 +383,7 @@ def plots(results: dict[str, Any], directory: Path) -> list[Path]:
         ax.set_ylabel(ylabel)
         ax.set_title(f"{ylabel} (bars: mean ± sd over seeds; dots: seeds)", fontsize=9)
         fig.tight_layout()
-        path = directory / name
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        written.append(path)
+        written.append(_save(fig, directory / name))
 
     metric_plot("outcome_matching", "Outcome matching (%)", "outcome_matching.png", 100.0)
     metric_plot("dtw_mean", "Mean DTW distance (m)", "dtw.png", 1.0)
@@ -359,10 +413,7 @@ def plots(results: dict[str, Any], directory: Path) -> list[Path]:
     ax.set_ylim(0, 105)
     ax.legend(fontsize=8, ncol=len(methods))
     fig.tight_layout()
-    path = directory / "per_cell.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    written.append(path)
+    written.append(_save(fig, directory / "per_cell.png"))
 
     fig, axes = plt.subplots(1, len(methods), figsize=(3.4 * len(methods), 3.6), squeeze=False)
     ticks = [_short_label(cells[c]["holds"]) for c in order]
@@ -378,18 +429,24 @@ def plots(results: dict[str, Any], directory: Path) -> list[Path]:
         ax.set_ylabel("learner cell", fontsize=8)
     fig.suptitle("Learner cell given expert cell (columns sum to 1; all seeds)", fontsize=9)
     fig.tight_layout()
-    path = directory / "confusion.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    written.append(path)
+    written.append(_save(fig, directory / "confusion.png"))
     return written
 
 
 def write_report(
-    root: Path, problem: Problem, config: ExperimentConfig, spec: Specification, *, wall_seconds: float
+    root: Path,
+    problem: Problem,
+    config: ExperimentConfig,
+    spec: Specification,
+    *,
+    wall_seconds: float,
+    job_seconds: dict[str, float],
 ) -> dict[str, Any]:
+    """Writes results.json, report.md and the plots under ``root/report``. ``wall_seconds`` and
+    ``job_seconds`` describe the last invocation (jobs it did not have to run are absent)."""
     results = collect(root, problem, config, spec)
     results["wall_seconds"] = wall_seconds
+    results["job_seconds"] = job_seconds
     directory = root / "report"
     directory.mkdir(exist_ok=True)
     store.write_json(directory / "results.json", results)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import functools
 import json
 import multiprocessing
 import os
@@ -62,7 +63,7 @@ def check_run_dir(run_dir: Path, expected: dict[str, Any]) -> bool:
     """Whether ``run_dir`` holds a run to resume; raises ConfigError if it holds another configuration."""
     path = run_dir / _MANIFEST
     if not path.exists():
-        if run_dir.exists() and any(run_dir.iterdir()):
+        if run_dir.exists() and any(entry.name != ".lock" for entry in run_dir.iterdir()):
             raise ConfigError(
                 f"run directory {run_dir} is not empty and holds no {_MANIFEST}; choose another"
             )
@@ -108,6 +109,7 @@ class _Display:
         self.bars: dict[str, Any] = {}
         self.overall: Any = tqdm(total=total, desc="sgda", unit="job", position=0, disable=not enabled)
         self.slots: list[str | None] = []
+        self.durations: dict[str, float] = {}
 
     def _slot(self, key: str) -> int:
         if key in self.slots:
@@ -144,6 +146,7 @@ class _Display:
         if counted:
             self.overall.update(1)
         seconds = time.perf_counter() - self.started.pop(job.key, time.perf_counter())
+        self.durations[job.key] = seconds
         message = f"[{time.strftime('%H:%M:%S')}] {job.key} done in {seconds:.0f} s"
         if self.log is not None:
             if self.enabled:
@@ -162,7 +165,6 @@ def _counted(key: str) -> bool:
 
 
 def _run_inline(planner: Planner, display: _Display) -> None:
-    loop.set_reporter(display.progress)
     try:
         while not planner.finished:
             ready = planner.ready()
@@ -171,11 +173,16 @@ def _run_inline(planner: Planner, display: _Display) -> None:
             job = ready[0]
             planner.start(job)
             display.begin(job)
+            loop.set_reporter(functools.partial(display.progress, job.key))
             job.function(*job.args)
             planner.complete(job)
             display.end(job, counted=_counted(job.key))
     finally:
         loop.set_reporter(None)
+
+
+def _forward(events: Any, key: str, stage: str, done: int, total: int) -> None:
+    events.put(("progress", key, stage, done, total))
 
 
 def _worker(tasks: Any, events: Any) -> None:
@@ -184,12 +191,12 @@ def _worker(tasks: Any, events: Any) -> None:
     import torch
 
     torch.set_num_threads(1)
-    loop.set_reporter(lambda key, stage, done, total: events.put(("progress", key, stage, done, total)))
     while True:
         task = tasks.get()
         if task is None:
             return
         key, function, args = task
+        loop.set_reporter(functools.partial(_forward, events, key))
         try:
             function(*args)
         except BaseException:
@@ -318,5 +325,12 @@ def run_experiment(
                 _run_workers(planner, display, workers)
         finally:
             display.close()
-        results = report.write_report(root, problem, config, spec, wall_seconds=time.perf_counter() - start)
+        results = report.write_report(
+            root,
+            problem,
+            config,
+            spec,
+            wall_seconds=time.perf_counter() - start,
+            job_seconds=display.durations,
+        )
     return results

@@ -40,7 +40,8 @@ class Sample:
         robustness: (l,) robustness of each property at time 0.
         always: (l,) robustness of G(p) for each property p.
         cell_robustness: (2^l,) robustness of membership in each cell.
-        path: (T', d) the trajectory's path, subsampled, for the exploration bonus's distances.
+        path: (T', d) the trajectory as the exploration bonus compares it (the path, subsampled, possibly
+            with time as a coordinate).
         log_density: log density of the proposal that drew it, relative to the prior's base measure
             (the prior itself gives sum over categorical parameters of -log k); nan when unknown.
         origin: "prior" or the key of the target it was proposed for.

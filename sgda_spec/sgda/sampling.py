@@ -17,7 +17,7 @@ from typing import Literal
 
 import numpy as np
 
-from .environment import Conditions, Environment, Policy, Trajectory, rollouts
+from .environment import Conditions, Environment, Policy, rollouts
 from .outcomes import Specification, classify
 from .samplers import BayesianSampler, CrossEntropySampler, GuidedSampler, Sample, Target, prior_log_density
 from .space import Value
@@ -33,7 +33,11 @@ class SamplingConfig:
         seed_fraction: share of the k samples drawn from the prior first (paper: half).
         ucb_c: UCB exploration constant, applied to Q normalised to [0, 1].
         exploration: a, the multiplier of the exploration bonus (same for every guided sampler).
-        bonus_points: paths are subsampled to at most this many points for the bonus's distances.
+        bonus_points: trajectories are subsampled to at most this many points for the bonus's distances.
+        bonus_time_scale: the bonus compares trajectories as paths with time appended as one more
+            coordinate, in path units per second (a delay of 1 s weighs like this many metres), so that
+            two episodes along the same path at different speeds (or halting at different moments)
+            differ; dynamic time warping on the path alone would not tell them apart.
         ce_iterations: cross-entropy levels per property in the individual-property baseline.
         ce_elite_fraction, ce_smoothing: cross-entropy's rho and smoothing.
     """
@@ -43,6 +47,7 @@ class SamplingConfig:
     ucb_c: float = math.sqrt(2.0)
     exploration: float = 0.05
     bonus_points: int = 64
+    bonus_time_scale: float = 5.0
     ce_iterations: int = 3
     ce_elite_fraction: float = 0.2
     ce_smoothing: float = 0.7
@@ -56,6 +61,8 @@ class SamplingConfig:
             raise ValueError(f"UCB constant must be finite and >= 0, got {self.ucb_c}")
         if not (self.exploration >= 0 and math.isfinite(self.exploration)):
             raise ValueError(f"exploration constant must be finite and >= 0, got {self.exploration}")
+        if not (self.bonus_time_scale >= 0 and math.isfinite(self.bonus_time_scale)):
+            raise ValueError(f"bonus time scale must be finite and >= 0, got {self.bonus_time_scale}")
         if self.bonus_points < 2 or self.ce_iterations < 1:
             raise ValueError("bonus_points must be >= 2 and ce_iterations >= 1")
         if not 0 < self.ce_elite_fraction <= 1 or not 0 < self.ce_smoothing <= 1:
@@ -96,14 +103,20 @@ class LearnerProbe:
     """Runs the learner under proposed conditions and turns its episodes into samples."""
 
     def __init__(
-        self, environment: Environment, policy: Policy, spec: Specification, *, bonus_points: int
+        self,
+        environment: Environment,
+        policy: Policy,
+        spec: Specification,
+        *,
+        bonus_points: int,
+        bonus_time_scale: float,
     ) -> None:
         self.environment = environment
         self.policy = policy
         self.spec = spec
         self.bonus_points = bonus_points
+        self.bonus_time_scale = bonus_time_scale
         self.rollout_seconds = 0.0
-        self.episodes: list[Trajectory] = []
 
     def run(
         self,
@@ -115,14 +128,15 @@ class LearnerProbe:
         start = time.perf_counter()
         episodes = rollouts(self.environment, self.policy, conditions, seeds)
         self.rollout_seconds += time.perf_counter() - start
-        self.episodes.extend(episodes)
         outcomes = classify(self.spec, episodes)
         samples = []
         for i, episode in enumerate(episodes):
+            clock = np.asarray(episode.signals.get("time", np.arange(episode.length)), dtype=float)
+            timed = np.concatenate([episode.path, self.bonus_time_scale * (clock - clock[0])[:, None]], 1)
             stride = max(1, math.ceil(episode.length / self.bonus_points))
-            path = episode.path[::stride]
+            path = timed[::stride]
             if (episode.length - 1) % stride:
-                path = np.concatenate([path, episode.path[-1:]])
+                path = np.concatenate([path, timed[-1:]])
             samples.append(
                 Sample(
                     conditions=dict(conditions[i]),

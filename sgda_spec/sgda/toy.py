@@ -10,6 +10,7 @@ vectorised over a batch (lock-step), 10 Hz, at most 12 s.
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -177,5 +178,10 @@ def problem(*, noise: float = 0.1, description: Mapping[str, Any] | None = None)
     return Problem(
         environment=functools.partial(_environment, noise),
         specification=functools.partial(_specification, SPEC),
-        description={"environment": "car-following", "noise": noise, "spec": SPEC} | dict(description or {}),
+        description={
+            "environment": "car-following",
+            "noise": noise,
+            "spec_sha256": hashlib.sha256(SPEC.encode()).hexdigest()[:16],
+        }
+        | dict(description or {}),
     )

@@ -38,8 +38,9 @@ _PAST: tuple[ast.TemporalOp, ...] = ("historically", "once")
 
 def values(*, grid: Sequence[float] = GRID, low: float = -2.0, high: float = 2.0) -> st.SearchStrategy[float]:
     """A float, three times in four from ``grid`` (ties), otherwise anywhere in ``[low, high]``."""
-    return st.one_of(st.sampled_from(tuple(grid)), st.sampled_from(tuple(grid)), st.sampled_from(tuple(grid)),
-                     st.floats(low, high, allow_nan=False, allow_infinity=False))
+    on_grid = st.sampled_from(tuple(grid))
+    # one_of picks a branch uniformly: three grid branches weigh the grid 3:1.
+    return st.one_of(on_grid, on_grid, on_grid, st.floats(low, high, allow_nan=False, allow_infinity=False))
 
 
 def expressions(signals: Sequence[str], *, max_leaves: int = 3,

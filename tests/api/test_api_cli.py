@@ -201,6 +201,21 @@ def test_json(capsys: pytest.CaptureFixture[str], episodes: Path) -> None:
     assert set(report["cells"][0]) == {"index", "label", "weight", "formula"}
 
 
+def test_large_partitions_list_only_cells_with_traces(capsys: pytest.CaptureFixture[str],
+                                                      episodes: Path, tmp_path: Path) -> None:
+    big = tmp_path / "big.spec"
+    big.write_text("signal gap: float\n" + "".join(f"property p{i}: always (gap > {i / 10})\n"
+                                                    for i in range(11)))
+    status, out, _ = run(capsys, "check", str(big))
+    assert status == 0 and "  2048 cells: too many to list (more than 1024)\n" in out
+    status, out, _ = run(capsys, "check", str(big), str(episodes), "--json")
+    report = json.loads(out)
+    assert report["cells_listed"] == "nonempty" and report["partition_size"] == 2048
+    assert [(c["index"], c["count"]) for c in report["cells"]] == [(0, 1), (2**10 - 1, 2), (2**11 - 1, 1)]
+    status, out, _ = run(capsys, "check", str(big), str(episodes))
+    assert "  (2045 empty cells not listed)\n" in out
+
+
 def test_bad_inputs_exit_2_with_the_error_and_no_traceback(capsys: pytest.CaptureFixture[str],
                                                            tmp_path: Path) -> None:
     bad_spec = tmp_path / "bad.spec"

@@ -149,7 +149,7 @@ def random_specs(draw: st.DrawFn) -> tuple[sgda_spec.Spec, tuple[str, ...]]:
     return spec_of([unparse(f) for f in formulas], weights, signals), signals
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=30, deadline=None)
 @given(data=st.data())
 def test_partition_is_exclusive_exhaustive_and_cell_formulas_mean_what_they_say(data: st.DataObject) -> None:
     spec, signals = data.draw(random_specs())

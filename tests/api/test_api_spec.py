@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -117,6 +118,19 @@ def test_monitor_takes_one_trace_only(spec: sgda_spec.Spec) -> None:
         m.robustness([{"gap": np.ones(3)}])  # type: ignore[arg-type]
     with pytest.raises(TypeError, match=r"use Spec\.evaluate"):
         m.robustness({"gap": np.ones((2, 3)), "lengths": np.array([3, 3])})
+    with pytest.raises(TypeError, match=r"got a batch of columns"):
+        m.robustness({"gap": np.ones((1, 3))})
+
+
+def test_specs_and_monitors_pickle(spec: sgda_spec.Spec) -> None:
+    overridden = sgda_spec.load_spec(INTERSECTION, params={"brake_limit": 0.7})
+    copy = pickle.loads(pickle.dumps(overridden))
+    assert copy.properties == overridden.properties and dict(copy.params) == {"brake_limit": 0.7}
+    assert copy.source == str(INTERSECTION)
+    monitor = pickle.loads(pickle.dumps(spec.monitor("do_not_halt")))
+    assert monitor.robustness({"speed": np.array([1.0, 0.5])}).tolist() == [0.45, 0.45]
+    ev = spec.evaluate(drive(gap=[1.0, -1.0]))
+    assert pickle.loads(pickle.dumps(ev)).cells.tolist() == ev.cells.tolist()
 
 
 def test_monitor_and_program_caches(spec: sgda_spec.Spec) -> None:

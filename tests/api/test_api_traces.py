@@ -279,6 +279,18 @@ def test_csv_with_header_bools_quotes_and_ignored_columns(tmp_path: Path) -> Non
     assert batch.period == 0.1
 
 
+def test_csv_with_windows_line_ends_and_trailing_comments(tmp_path: Path) -> None:
+    path = tmp_path / "t.csv"
+    path.write_bytes(b"\xef\xbb\xbfx,y\r\n1,2\r\n# a comment line\r\n3,4 # and a trailing one\r\n")
+    (trace,) = read_traces(path)
+    assert trace["x"].tolist() == [1.0, 3.0] and trace["y"].tolist() == [2.0, 4.0]
+    path.write_bytes(b"x,y\r\n1,2\r\n\r\n3,oops\r\n")
+    with pytest.raises(TraceError) as excinfo:
+        read_traces(path)
+    assert error(excinfo) == (f"{path}: signal 'y': sample 1: cannot read 'oops' as a number\n"
+                              "  hint: line 4 of the file")
+
+
 def test_csv_fast_path_matches_slow_path(tmp_path: Path) -> None:
     rng = np.random.default_rng(1)
     table = rng.normal(size=(50, 3))

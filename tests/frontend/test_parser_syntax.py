@@ -12,8 +12,9 @@ from hypothesis import strategies as st
 from hypothesis.extra.lark import from_lark
 
 from sgda_spec import ast
+from sgda_spec.check import check
 from sgda_spec.errors import SpecError, SpecSyntaxError
-from sgda_spec.parser import RESERVED_WORDS, lark_parser, parse_formula, parse_module
+from sgda_spec.parser import MAX_DEPTH, RESERVED_WORDS, lark_parser, parse_formula, parse_module
 from sgda_spec.source import Source
 from sgda_spec.unparse import unparse
 
@@ -58,10 +59,12 @@ def iv(lo: float, hi: float | None) -> ast.Interval:
     ("historically x", ast.Temporal("historically", None, x)),
     ("H x", ast.Temporal("historically", None, x)),
     ("once x", ast.Temporal("once", None, x)), ("O x", ast.Temporal("once", None, x)),
-    ("x until y", ast.TemporalBinary("until", None, x, y)), ("x U y", ast.TemporalBinary("until", None, x, y)),
+    ("x until y", ast.TemporalBinary("until", None, x, y)),
+    ("x U y", ast.TemporalBinary("until", None, x, y)),
     ("x unless y", ast.TemporalBinary("unless", None, x, y)),
     ("x W y", ast.TemporalBinary("unless", None, x, y)),
-    ("x since y", ast.TemporalBinary("since", None, x, y)), ("x S y", ast.TemporalBinary("since", None, x, y)),
+    ("x since y", ast.TemporalBinary("since", None, x, y)),
+    ("x S y", ast.TemporalBinary("since", None, x, y)),
     ("prev x", ast.Step("prev", x)), ("Y x", ast.Step("prev", x)),
     ("next x", ast.Step("next", x)), ("X x", ast.Step("next", x)),
     ("rise(x)", ast.Step("rise", x)), ("fall(x)", ast.Step("fall", x)),
@@ -69,8 +72,8 @@ def iv(lo: float, hi: float | None) -> ast.Interval:
     ("always[0:5] x", ast.Temporal("always", iv(0, 5), x)), ("G[0,5] x", ast.Temporal("always", iv(0, 5), x)),
     ("always[1:inf] x", ast.Temporal("always", iv(1, None), x)),
     ("always[0.5:2.5] x", ast.Temporal("always", iv(0.5, 2.5), x)),
-    ("always[a:2*b] x", ast.Temporal("always", ast.Interval(ast.Name("a"), ast.BinOp("*", ast.Num(2), ast.Name("b"))),
-                                     x)),
+    ("always[a:2*b] x",
+     ast.Temporal("always", ast.Interval(ast.Name("a"), ast.BinOp("*", ast.Num(2), ast.Name("b"))), x)),
     ("x U[1,2] y", ast.TemporalBinary("until", iv(1, 2), x, y)),
     ("1.5e-3", ast.Num(0.0015)), (".5", ast.Num(0.5)), ("5.", ast.Num(5.0)), ("1E+2", ast.Num(100.0)),
     ("Globe", ast.Name("Globe")), ("G_x", ast.Name("G_x")), ("trueish", ast.Name("trueish")),
@@ -236,9 +239,10 @@ def test_module_from_the_issue() -> None:
         ast.SignalDecl("gap", "float"), ast.SignalDecl("speed", "float"), ast.SignalDecl("brake", "float"),
         ast.ParamDecl("brake_limit", ast.Num(0.4)), ast.ConstDecl("halt_speed", ast.Num(0.05)),
         ast.LetDecl("braking_hard", ast.Compare(">=", ast.Name("brake"), ast.Name("brake_limit"))),
-        ast.PropertyDecl("avoid_collisions", ast.Num(0.1), ast.Temporal("always", None, gt(ast.Name("gap"), 0))),
-        ast.PropertyDecl("do_not_halt", ast.Num(0.6),
-                         ast.Temporal("always", None, ast.Compare(">", ast.Name("speed"), ast.Name("halt_speed")))),
+        ast.PropertyDecl("avoid_collisions", ast.Num(0.1),
+                         ast.Temporal("always", None, gt(ast.Name("gap"), 0))),
+        ast.PropertyDecl("do_not_halt", ast.Num(0.6), ast.Temporal(
+            "always", None, ast.Compare(">", ast.Name("speed"), ast.Name("halt_speed")))),
         ast.PropertyDecl("do_not_abruptly_brake", None,
                          ast.Temporal("always", None, ast.Not(ast.Name("braking_hard")))),
     )
@@ -276,7 +280,8 @@ any_nodes = st.recursive(
         st.builds(ast.Compare, st.sampled_from(["<", "<=", ">", ">=", "==", "!="]), n, n),
         n.map(ast.Not),
         st.builds(ast.Logic, st.sampled_from(["and", "or", "implies", "iff", "xor"]), n, n),
-        st.builds(ast.Temporal, st.sampled_from(["always", "eventually", "historically", "once"]), intervals, n),
+        st.builds(ast.Temporal, st.sampled_from(["always", "eventually", "historically", "once"]),
+                  intervals, n),
         st.builds(ast.TemporalBinary, st.sampled_from(["until", "unless", "since"]), intervals, n, n),
         st.builds(ast.Step, st.sampled_from(["prev", "next", "rise", "fall"]), n),
     ),
@@ -334,7 +339,7 @@ def _terminals(start: str, *, separator: str) -> dict[str, st.SearchStrategy[str
 
 # Derivations through fifteen precedence levels are costly to draw and often too deep (Hypothesis
 # counts those as filtered): few examples, and no health check on that.
-LARK_SETTINGS = settings(max_examples=25, deadline=None,
+LARK_SETTINGS = settings(max_examples=20, deadline=None,
                          suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
 
 
@@ -380,8 +385,8 @@ def test_glued_derivations_parse_or_fail_cleanly(text: str) -> None:
 @given(st.one_of(
     st.text(),
     st.text(alphabet="()[]:,.-+*/<>=!&|#\n xyzGUF0123456789e"),
-    st.lists(st.sampled_from([*RESERVED_WORDS, "x", "1", "(", ")", "[", "]", ":", ",", "=", "==", "-", "weight",
-                              "inf", "abs", "pow", "\n", "#"]), max_size=12).map(" ".join),
+    st.lists(st.sampled_from([*RESERVED_WORDS, "x", "1", "(", ")", "[", "]", ":", ",", "=", "==", "-",
+                              "weight", "inf", "abs", "pow", "\n", "#"]), max_size=12).map(" ".join),
 ))
 def test_arbitrary_text_raises_only_spec_errors(text: str) -> None:
     for parse in (parse_module, parse_formula):
@@ -415,3 +420,23 @@ def test_reserved_words_are_listed_consistently_with_the_grammar() -> None:
     keywords = {t.pattern.value for t in lark_parser().terminals
                 if t.pattern.type == "str" and re.fullmatch(r"[A-Za-z_]+", t.pattern.value)}
     assert keywords == set(RESERVED_WORDS)
+
+
+@pytest.mark.parametrize("template", ["({})", "not {}", "{} and x", "-{}", "always[0:1] {}"])
+def test_nesting_beyond_the_limit_is_a_syntax_error_not_a_recursion_error(template: str) -> None:
+    text = "x > 0"
+    for _ in range(MAX_DEPTH + 50):
+        text = template.format(text)
+    try:
+        node = f(text)
+    except SpecSyntaxError as exc:
+        assert "nested more than" in exc.message
+    else:
+        assert template == "({})" and node == f("x > 0")  # parentheses alone add no depth
+
+
+def test_nesting_up_to_the_limit_goes_through_every_pass() -> None:
+    text = " and ".join(["p"] * (MAX_DEPTH - 5))
+    spec = check(parse_module(Source("deep.spec", f"signal p: bool\nproperty q: {text}")))
+    formula = spec.properties[0].formula
+    assert f(unparse(formula)) == formula

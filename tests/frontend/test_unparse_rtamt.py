@@ -157,7 +157,7 @@ Y_POS = ast.Compare(">", ast.Name("y"), ast.Num(0.5))
 
 
 @pytest.mark.parametrize("op", ["always", "eventually", "historically", "once"])
-def test_unbounded_interval_from_nonzero_matches_a_bound_past_the_trace(op: str, rtamt_robustness: Any) -> None:
+def test_unbounded_interval_from_nonzero_is_a_bound_past_the_trace(op: str, rtamt_robustness: Any) -> None:
     ours = robustness_of(ast.Temporal(op, interval(2, None), X_POS), rtamt_robustness)
     assert ours == rtamt_robustness(f"{op}[2:1000] (x > 0)", TRACE)
 
@@ -179,7 +179,7 @@ def test_bounded_unless_is_rtamts_unless(rtamt_robustness: Any) -> None:
     assert ours == rtamt_robustness("(x > 0) unless[1:3] (y > 0.5)", TRACE)
 
 
-def test_iff_deliberately_differs_from_rtamt_where_rtamt_contradicts_its_verdict(rtamt_robustness: Any) -> None:
+def test_iff_deliberately_differs_from_rtamt_where_rtamt_contradicts_itself(rtamt_robustness: Any) -> None:
     # Both sides hold with different margins: rtamt's -|a - b| calls that a violation.
     trace = {"x": [1.0, 3.0], "y": [3.0, 3.0]}
     theirs = rtamt_robustness("(x > 0) iff (y > 0)", trace)
@@ -231,3 +231,18 @@ BENCHMARK_FORMULAS = (
     "always[0:50]((eventually[0:10](x >= 0.5)) implies ((historically[0:5](y <= 0.8)) and "
     "(eventually[0:20](always[0:5](y >= 0.1)))))",
 )
+
+
+def test_arithmetic_grouping_deliberately_differs_from_rtamt(rtamt_robustness: Any) -> None:
+    # rtamt gives * and /, + and - separate levels: x / y * z is x / (y * z), x - y + z is x - (y + z).
+    trace = {"x": [8.0, 8.0], "y": [2.0, 2.0], "z": [4.0, 4.0]}  # two samples: one crashes rtamt
+    for text, theirs, ours in (("x / y * z", 1.0, 16.0), ("x - y + z", 2.0, 10.0)):
+        assert rtamt_robustness(f"{text} >= 0", trace)[0] == theirs
+        node = parse_formula(Source("<arith>", f"{text} >= 0"))
+        assert rtamt_robustness(unparse(node, dialect="rtamt"), trace)[0] == ours
+
+
+@pytest.mark.parametrize("name", ["G", "always", "true", "2x", "a-b", ""])
+def test_names_the_spec_grammar_cannot_read_back_are_refused(name: str) -> None:
+    with pytest.raises(ValueError, match="cannot be written as a name"):
+        unparse(ast.Compare(">", ast.Name(name), ast.Num(0)))

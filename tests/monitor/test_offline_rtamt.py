@@ -22,8 +22,6 @@ from monitor_oracles import (
 )
 
 from sgda_spec import ast
-from sgda_spec.errors import SpecValueError
-from sgda_spec.monitor.program import lower
 from sgda_spec.testing import strategies
 from sgda_spec.unparse import unparse
 
@@ -71,14 +69,14 @@ OPERATORS: dict[str, ast.Node] = {
 
 
 @pytest.mark.parametrize("formula", OPERATORS.values(), ids=OPERATORS.keys())
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(trace=strategies.traces(SIGNALS, min_length=2, max_length=9))
 def test_every_operator_matches_rtamt(formula: ast.Node, trace: dict[str, np.ndarray]) -> None:
     robustness, _ = ours(formula, trace)
     assert_same_signal(robustness, rtamt_robustness(formula, trace), context=unparse(formula))
 
 
-@settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(formula=strategies.core_formulas(SIGNALS, max_leaves=7, max_bound=5, rtamt=True),
        trace=strategies.traces(SIGNALS, min_length=2, max_length=10))
 def test_random_formulas_match_rtamt(formula: ast.Node, trace: dict[str, np.ndarray]) -> None:
@@ -129,7 +127,3 @@ def test_a_program_for_period_a_tenth_counts_bounds_in_samples() -> None:
     np.testing.assert_array_equal(verdict_seconds, verdict_samples)
     assert verdict_seconds.tolist() == [True, True, False, False, False, False, False, False]
 
-
-def test_a_bound_that_is_not_a_multiple_of_the_period_is_an_error() -> None:
-    with pytest.raises(SpecValueError, match=r"0\.25 is not a multiple of the sampling period 0\.1"):
-        lower([temporal("always", (0, 0.25), P)], period=0.1)

@@ -1,0 +1,194 @@
+"""Classifying episodes: ``Spec.evaluate`` on specs/intersection.spec against rtamt 0.4.10, in one process.
+
+1,000 episodes of 500 samples at 20 Hz (a ``time`` column and the spec's signals, plus the other
+columns a simulator records, which evaluation ignores) are classified into the partition's cells:
+every property's verdict at t = 0. Ours is one call, ``sgda_spec.load_spec(...).evaluate(episodes)``,
+on the list of episode mappings as a user has them (and, for reference, on padded ``(N, T)`` columns);
+rtamt evaluates each property's formula (our canonical text in rtamt's dialect, parsed once) on each
+episode and reads the robustness at t = 0, whose sign is its verdict. The run checks that both give
+the same robustness (to 1e-9) and the same verdicts. Prints a table and writes
+``benchmarks/results/classify.json``.
+
+    python benchmarks/classify.py            # rtamt timed on all 1,000 episodes
+    python benchmarks/classify.py --quick    # rtamt timed on 50 episodes, its time scaled to 1,000
+
+Target (issue 5): ours at least 1,000x faster than rtamt for the same verdicts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import platform
+import statistics
+import sys
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore", DeprecationWarning)  # antlr4, which rtamt uses, imports typing.io
+    import rtamt
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import sgda_spec
+from sgda_spec.unparse import unparse
+
+ROOT = Path(__file__).resolve().parents[1]
+SPEC = ROOT / "specs" / "intersection.spec"
+RESULTS = Path(__file__).resolve().parent / "results" / "classify.json"
+EPISODES, SAMPLES, PERIOD = 1000, 500, 0.05
+TARGET = 1000.0
+
+
+def episodes(rng: np.random.Generator) -> list[dict[str, np.ndarray]]:
+    """Random episodes in which some cars touch the other one, some come to a halt and some brake
+    hard, so that several cells are populated; values are continuous, so no robustness is exactly 0
+    (where a sign cannot stand for a verdict)."""
+    out = []
+    time_column = np.arange(SAMPLES) * PERIOD
+    for _ in range(EPISODES):
+        gap = np.abs(rng.normal(3.0, 1.0)) + np.cumsum(rng.normal(0.0, 0.08, SAMPLES))
+        speed = np.clip(rng.uniform(0.5, 3.0) + np.cumsum(rng.normal(0.0, 0.05, SAMPLES)), 0.0, None)
+        brake = np.clip(rng.uniform(0.0, 0.3) + np.cumsum(rng.normal(0.0, 0.02, SAMPLES)), 0.0, 1.0)
+        out.append({"time": time_column, "gap": gap, "speed": speed, "brake": brake,
+                    "throttle": rng.uniform(0, 1, SAMPLES), "steer": rng.uniform(-1, 1, SAMPLES),
+                    "collided": (gap <= 0).astype(float)})
+    return out
+
+
+def median_seconds(call: Callable[[], object], *, budget: float, max_runs: int = 50) -> float:
+    times: list[float] = []
+    spent = 0.0
+    while len(times) < max_runs:
+        start = time.perf_counter()
+        call()
+        elapsed = time.perf_counter() - start
+        times.append(elapsed)
+        spent += elapsed
+        if spent > budget and len(times) >= 3:
+            break
+    return statistics.median(times)
+
+
+@dataclass
+class Row:
+    form: str
+    episodes: int
+    samples: int
+    rtamt_ms: float
+    ours_ms: float
+    ratio: float
+    target: float
+    passed: bool
+    rtamt_episodes_timed: int
+    same_verdicts: bool
+    max_abs_difference: float
+
+
+def rtamt_specs(spec: sgda_spec.Spec) -> list[object]:
+    specs = []
+    for prop in spec.properties:
+        rt = rtamt.StlDiscreteTimeSpecification()
+        for name in spec.required_signals:
+            rt.declare_var(name, "float")
+        rt.spec = unparse(prop.node, dialect="rtamt")
+        rt.parse()
+        specs.append(rt)
+    return specs
+
+
+def rtamt_classify(specs: list[object], data: list[dict[str, list[float]]]) -> np.ndarray:
+    """Robustness at t = 0, (episodes, properties)."""
+    return np.array([[rt.evaluate(d)[0][1] for rt in specs] for d in data])  # type: ignore[attr-defined]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="rtamt timed on 50 episodes, scaled to 1,000")
+    parser.add_argument("--rtamt-episodes", type=int, default=None,
+                        help="episodes rtamt is timed on (default: all; 50 with --quick)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--output", type=Path, default=RESULTS)
+    args = parser.parse_args(argv)
+    logging.getLogger().setLevel(logging.ERROR)  # rtamt logs a warning per parse
+
+    rng = np.random.default_rng(args.seed)
+    spec = sgda_spec.load_spec(SPEC)
+    data = episodes(rng)
+    columns = {name: np.stack([d[name] for d in data]) for name in ("time", *spec.required_signals)}
+    columns["lengths"] = np.full(EPISODES, SAMPLES)
+    budget = 1.0 if args.quick else 3.0
+
+    ours_list_s = median_seconds(lambda: spec.evaluate(data), budget=budget)
+    ours_columns_s = median_seconds(lambda: spec.evaluate(columns), budget=budget)
+    evaluation = spec.evaluate(data)
+    if not np.array_equal(spec.evaluate(columns).satisfied, evaluation.satisfied):
+        raise SystemExit("the list and the columns of the same episodes classify differently")
+
+    specs = rtamt_specs(spec)
+    timed = min(args.rtamt_episodes or (50 if args.quick else EPISODES), EPISODES)
+    inputs = [{"time": list(range(SAMPLES)), **{name: d[name].tolist() for name in spec.required_signals}}
+              for d in data[:timed]]
+    robustness: list[np.ndarray] = []
+
+    def run_rtamt() -> None:
+        robustness[:] = [rtamt_classify(specs, inputs)]
+
+    runs = 3 if timed == EPISODES else 5
+    rtamt_s = median_seconds(run_rtamt, budget=budget, max_runs=runs) * EPISODES / timed
+    reference = robustness[0]
+    ours = evaluation.robustness[:timed]
+    difference = float(np.max(np.abs(reference - ours)))
+    same = bool(np.all(reference != 0) and np.array_equal(reference > 0, evaluation.satisfied[:timed]))
+
+    rows = []
+    for form, ours_s in (("list of episodes", ours_list_s), ("padded columns", ours_columns_s)):
+        ratio = rtamt_s / ours_s
+        rows.append(Row(form, EPISODES, SAMPLES, rtamt_s * 1e3, ours_s * 1e3, ratio, TARGET,
+                        ratio >= TARGET and same and difference <= 1e-9, timed, same, difference))
+
+    header = (f"{'ours given':<18}{'episodes x T':>14}{'rtamt ms':>12}{'ours ms':>10}{'ratio':>9}"
+              f"{'target':>8}  pass")
+    print(header)
+    print("-" * len(header))
+    scaled = "*" if timed < EPISODES else " "
+    for row in rows:
+        print(f"{row.form:<18}{f'{row.episodes} x {row.samples}':>14}{row.rtamt_ms:>11.0f}{scaled}"
+              f"{row.ours_ms:>10.2f}{row.ratio:>8.0f}x{row.target:>7.0f}x  {'yes' if row.passed else 'NO'}")
+    if timed < EPISODES:
+        print(f"* rtamt timed on {timed} episodes and scaled to {EPISODES}")
+    cells = evaluation.coverage()
+    print(f"same verdicts: {same}; largest robustness difference {difference:.1e}; "
+          f"{sum(1 for c in cells.nonempty())} of {len(spec.partition)} cells populated")
+
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    report = {
+        "benchmark": "classifying episodes against specs/intersection.spec: Spec.evaluate vs rtamt 0.4.10",
+        "command": " ".join(["python", "benchmarks/classify.py", *(sys.argv[1:] if argv is None else argv)]),
+        "quick": args.quick,
+        "seed": args.seed,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "load_average": os.getloadavg()[0],
+        "rows": [asdict(r) for r in rows],
+        "all_passed": all(r.passed for r in rows),
+    }
+    args.output.write_text(json.dumps(report, indent=2) + "\n")
+    print(f"wrote {args.output}")
+    return 0 if report["all_passed"] else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

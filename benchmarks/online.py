@@ -1,0 +1,231 @@
+"""Online monitors: time per update, ours against rtamt 0.4.10's online monitor, in one process.
+
+For formulas (b), (c) and (d) of benchmarks/monitors.py, each monitor takes the same stream one
+sample at a time (rtamt's future formulas pastified, as it requires). Rounds alternate between the
+two monitors, in short chunks on long-lived monitors, so that a busy machine slows both alike; the
+table gives the median time per update over the rounds, after a warm-up of 200 updates, and the
+median over rounds of the ratio of the two. Every run also checks that our online output (updates and
+``finish()``) equals our offline signal exactly; rtamt's online monitor is not an oracle (it
+disagrees with its own offline result on (b)). A plain Python monotonic deque computing (d) is timed
+as a floor: the least any Python monitor can cost per update. Prints a table and writes
+``benchmarks/results/online.json``.
+
+    python benchmarks/online.py            # 40 rounds of 1,000 updates (rtamt: 50, 10 for (c))
+    python benchmarks/online.py --quick    # 10 rounds
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import logging
+import os
+import platform
+import statistics
+import sys
+import time
+import warnings
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore", DeprecationWarning)  # antlr4, which rtamt uses, imports typing.io
+    import rtamt
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from monitors import FORMULAS  # the same formulas as the offline benchmark
+
+import sgda_spec
+from sgda_spec.monitor import offline
+from sgda_spec.monitor.online import OnlineMonitor, PartitionOnlineMonitor
+from sgda_spec.monitor.program import lower
+
+RESULTS = Path(__file__).resolve().parent / "results" / "online.json"
+WARM_UP = 200
+TARGET = 10.0  # issue 5: at least 10x faster than rtamt per update
+
+
+@dataclass
+class Row:
+    formula: str
+    text: str
+    delay: int | None
+    rtamt_us: float
+    ours_us: float
+    ratio: float
+    target: float
+    passed: bool
+    ours_updates: int
+    rtamt_updates: int
+    rounds: int
+    exact: bool
+
+
+class Ours:
+    """Our monitor, fed the stream chunk by chunk."""
+
+    def __init__(self, key: str, x: list[float], y: list[float]) -> None:
+        self.update = OnlineMonitor(lower([FORMULAS[key][1]])).update
+        self.x, self.y, self.k = x, y, 0
+        self.run(WARM_UP)
+
+    def run(self, count: int) -> float:
+        """Seconds per update over the next ``count`` samples."""
+        update, x, y, k = self.update, self.x, self.y, self.k
+        start = time.perf_counter()
+        for i in range(k, k + count):
+            update(float(i), x=x[i], y=y[i])
+        self.k = k + count
+        return (time.perf_counter() - start) / count
+
+
+class Rtamt(Ours):
+    """rtamt's online monitor (future formulas pastified, as it requires), fed the same way."""
+
+    def __init__(self, key: str, x: list[float], y: list[float]) -> None:
+        spec = rtamt.StlDiscreteTimeSpecification()
+        spec.declare_var("x", "float")
+        spec.declare_var("y", "float")
+        spec.spec = FORMULAS[key][0]
+        spec.parse()
+        spec.pastify()
+        self.spec = spec
+        self.x, self.y, self.k = x, y, 0
+        self.run(WARM_UP)
+
+    def run(self, count: int) -> float:
+        spec, x, y, k = self.spec, self.x, self.y, self.k
+        start = time.perf_counter()
+        for i in range(k, k + count):
+            spec.update(i, [("x", x[i]), ("y", y[i])])
+        self.k = k + count
+        return (time.perf_counter() - start) / count
+
+
+def deque_round(x: list[float], count: int) -> float:
+    """(d) historically[0:20](x < 0.9) as a bare sliding min over 0.9 - x, with the textbook deque."""
+    width = 21
+    values: collections.deque[float] = collections.deque()
+    times: collections.deque[int] = collections.deque()
+
+    def update(k: int, value: float) -> float:
+        r = 0.9 - value
+        while values and values[-1] >= r:
+            values.pop()
+            times.pop()
+        values.append(r)
+        times.append(k)
+        if times[0] <= k - width:
+            values.popleft()
+            times.popleft()
+        return values[0]
+
+    for k in range(WARM_UP):
+        update(k, x[k])
+    start = time.perf_counter()
+    for k in range(WARM_UP, WARM_UP + count):
+        update(k, x[k])
+    return (time.perf_counter() - start) / count
+
+
+def exact(formula_key: str, x: np.ndarray, y: np.ndarray) -> bool:
+    """Our online output, updates and finish(), equals our offline signal bit for bit."""
+    program = lower([FORMULAS[formula_key][1]])
+    monitor = OnlineMonitor(program)
+    got = [monitor.update(float(k), x=float(x[k]), y=float(y[k])) for k in range(len(x))]
+    samples = [s for s in got if s is not None] + monitor.finish()
+    result = offline.run(program, {"x": x[None], "y": y[None]}, np.array([len(x)]))
+    return (np.array_equal([s[1] for s in samples], result.robustness[0][0])
+            and np.array_equal([s[2] for s in samples], result.satisfied[0][0]))
+
+
+
+def partition_round(spec: sgda_spec.Spec, columns: dict[str, list[float]], count: int) -> float:
+    program = spec.program(period=0.05)
+    monitor = PartitionOnlineMonitor(program, names=[p.name for p in spec.properties])
+    start = time.perf_counter()
+    for k in range(count):
+        monitor.update(k * 0.05, gap=columns["gap"][k], speed=columns["speed"][k], brake=columns["brake"][k])
+    return (time.perf_counter() - start) / count
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="10 rounds instead of 40")
+    parser.add_argument("--formulas", default="dbc", help="which of (b), (c), (d) to run, e.g. 'd'")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--output", type=Path, default=RESULTS)
+    args = parser.parse_args(argv)
+    logging.getLogger().setLevel(logging.ERROR)  # rtamt logs a warning per parse
+
+    # Rounds alternate short chunks of the two monitors, so that they share the machine's load; the
+    # ratio is the median over rounds of the two chunks' ratio.
+    rounds = 10 if args.quick else 40
+    ours_chunk = 1_000
+    rng = np.random.default_rng(args.seed)
+    total = WARM_UP + rounds * ours_chunk
+    x_array, y_array = rng.uniform(-1, 1, total), rng.uniform(0, 1, total)
+    x, y = x_array.tolist(), y_array.tolist()
+
+    header = (f"{'formula':<9}{'delay':>6}{'rtamt us':>11}{'ours us':>10}{'ratio':>9}{'target':>8}"
+              "  pass  exact")
+    print(header)
+    print("-" * len(header))
+    rows: list[Row] = []
+    for key in args.formulas:
+        rtamt_chunk = 10 if key == "c" else 50
+        ours, theirs = Ours(key, x, y), Rtamt(key, x, y)
+        ours_times: list[float] = []
+        rtamt_times: list[float] = []
+        for _ in range(rounds):
+            ours_times.append(ours.run(ours_chunk))
+            rtamt_times.append(theirs.run(rtamt_chunk))
+        ours_us = statistics.median(ours_times) * 1e6
+        rtamt_us = statistics.median(rtamt_times) * 1e6
+        ratio = statistics.median(r / o for r, o in zip(rtamt_times, ours_times, strict=True))
+        ok = exact(key, x_array[:2_000], y_array[:2_000])
+        delay = OnlineMonitor(lower([FORMULAS[key][1]])).delay
+        row = Row(key, FORMULAS[key][0], delay, rtamt_us, ours_us, ratio, TARGET, ratio >= TARGET and ok,
+                  rounds * ours_chunk, rounds * rtamt_chunk, rounds, ok)
+        rows.append(row)
+        print(f"({key})      {row.delay!s:>6}{rtamt_us:>11.1f}{ours_us:>10.2f}{ratio:>8.1f}x{TARGET:>7.0f}x  "
+              f"{'yes' if row.passed else 'NO ':<4}  {'yes' if ok else 'NO'}", flush=True)
+
+    floor_us = statistics.median(deque_round(x, ours_chunk) for _ in range(rounds)) * 1e6
+    print(f"python deque, (d) alone: {floor_us:.2f} us per update (the floor for a Python monitor)")
+    spec = sgda_spec.load_spec(Path(__file__).resolve().parents[1] / "specs" / "intersection.spec")
+    columns = {"gap": rng.uniform(0.1, 5, total).tolist(), "speed": rng.uniform(0.1, 3, total).tolist(),
+               "brake": rng.uniform(0, 0.3, total).tolist()}
+    partition_us = statistics.median(partition_round(spec, columns, ours_chunk) for _ in range(rounds)) * 1e6
+    print(f"partition monitor, specs/intersection.spec (3 properties, verdicts every update): "
+          f"{partition_us:.2f} us per update")
+
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    report = {
+        "benchmark": "online monitors vs rtamt 0.4.10 online (median over rounds of time per update)",
+        "command": " ".join(["python", "benchmarks/online.py", *(sys.argv[1:] if argv is None else argv)]),
+        "quick": args.quick,
+        "seed": args.seed,
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "load_average": os.getloadavg()[0],
+        "rows": [asdict(r) for r in rows],
+        "python_deque_floor_us": floor_us,
+        "partition_intersection_us": partition_us,
+        "all_passed": all(r.passed for r in rows),
+    }
+    args.output.write_text(json.dumps(report, indent=2) + "\n")
+    print(f"wrote {args.output}")
+    return 0 if report["all_passed"] else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,227 @@
+"""Simulator speed, and the experts' coverage of the intersection spec's partition.
+
+    python benchmarks/sim.py                      # speed and coverage (2,000 episodes per expert)
+    python benchmarks/sim.py --coverage 0         # speed only
+
+Speed is simulated control steps per second: the autopilot on one process, on two processes (the
+ratio to one is the scaling), and lock-step batched rollouts of a 3x256 float64 MLP. Each figure is the
+best of several repeats; a pure-Python loop timed in the same process is the anchor (how fast this
+machine runs Python right now: on a shared host it varies). Coverage counts the episodes of each
+expert per cell of specs/intersection.spec over uniform-prior conditions. Prints tables and writes
+benchmarks/results/sim.json; exits 1 if a target is missed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # figures are per core
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import sim
+from sim.parallel import process_pool
+
+ROOT = Path(__file__).resolve().parents[1]
+
+TARGET_STEPS_PER_CORE = 8000.0
+TARGET_SCALING = 1.6
+SPEC = ROOT / "specs" / "intersection.spec"
+
+
+def _conditions(n: int, seed: int) -> tuple[list[sim.Conditions], list[int]]:
+    rng = np.random.default_rng(seed)
+    conditions = [sim.Conditions.from_mapping(v) for v in sim.CONDITION_SPACE.sample(rng, n)]
+    return conditions, rng.integers(0, 2**31 - 1, size=n).tolist()
+
+
+def _expert_steps(task: tuple[str, int, int]) -> tuple[int, float]:
+    """(steps, seconds) for `n` expert episodes from conditions seeded by `seed`."""
+    expert, n, seed = task
+    conditions, seeds = _conditions(n, seed)
+    driver = sim.make_expert(expert)
+    start = time.perf_counter()
+    steps = sum(sim.rollout(driver, c, seed=s).steps for c, s in zip(conditions, seeds, strict=True))
+    return steps, time.perf_counter() - start
+
+
+def _anchor() -> float:
+    """Seconds for a fixed pure-Python loop: about 25 ms on this machine when it is quiet."""
+    start = time.perf_counter()
+    total = 0
+    for i in range(1_000_000):
+        total += i
+    return time.perf_counter() - start
+
+
+class _MLP:
+    """A 3x256 float64 MLP with random weights, as a stand-in for a learned batch policy."""
+
+    def __init__(self, rng: np.random.Generator, hidden: int = 256, layers: int = 3) -> None:
+        sizes = [sim.OBS_DIM, *([hidden] * layers), 3]
+        self.weights = [rng.normal(0.0, 1.0 / np.sqrt(a), (a, b)) for a, b in itertools.pairwise(sizes)]
+        self.biases = [np.zeros(b) for b in sizes[1:]]
+        self.scale = np.array(
+            [1.0 / 50, 1.0 / 50, 1.0 / 10, 1.0 / 10, 1, 1, 1.0 / 10, 1, 1, 1.0 / 50, 1.0 / 50]
+        )
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        x = obs.copy()
+        x[:, : len(self.scale)] *= self.scale
+        for w, b in zip(self.weights[:-1], self.biases[:-1], strict=True):
+            x = np.maximum(x @ w + b, 0.0)
+        z = x @ self.weights[-1] + self.biases[-1]
+        pedal = np.tanh(z[:, 0] + 0.5)
+        return np.stack([np.maximum(pedal, 0.0), np.maximum(-pedal, 0.0), 0.1 * np.tanh(z[:, 2])], axis=1)
+
+
+def _batch_steps(batch: int, seed: int) -> tuple[int, float]:
+    conditions, seeds = _conditions(batch, seed)
+    policy = _MLP(np.random.default_rng(seed))
+    start = time.perf_counter()
+    episodes = sim.rollout_batch(policy, conditions, seeds=seeds)
+    return sum(e.steps for e in episodes), time.perf_counter() - start
+
+
+def _best(runs: list[tuple[int, float]]) -> float:
+    return max(steps / seconds for steps, seconds in runs)
+
+
+def speed(repeats: int, episodes: int) -> dict[str, float]:
+    anchor = min(_anchor() for _ in range(3))
+    _expert_steps(("autopilot", 4, 99))  # warm up imports and caches
+    one = _best([_expert_steps(("autopilot", episodes, r)) for r in range(repeats)])
+    with process_pool(2) as pool:
+        list(pool.map(_expert_steps, [("autopilot", 2, 99)] * 2))  # start both workers
+        two_runs = []
+        for r in range(repeats):
+            start = time.perf_counter()
+            parts = list(
+                pool.map(
+                    _expert_steps, [("autopilot", episodes, 1000 + r), ("autopilot", episodes, 2000 + r)]
+                )
+            )
+            two_runs.append((sum(steps for steps, _ in parts), time.perf_counter() - start))
+    two = _best(two_runs)
+    batch = _best([_batch_steps(64, 3000 + r) for r in range(repeats)])
+    return {
+        "anchor_loop_seconds": anchor,
+        "autopilot_steps_per_s_1_process": one,
+        "autopilot_steps_per_s_2_processes": two,
+        "scaling_2_processes": two / one,
+        "mlp_lockstep_steps_per_s": batch,
+    }
+
+
+def _cells(task: tuple[str, int, int, int]) -> list[int]:
+    import sgda_spec
+
+    expert, n, seed, offset = task
+    conditions, seeds = _conditions(offset + n, seed)
+    driver = sim.make_expert(expert)
+    episodes = [
+        sim.rollout(driver, c, seed=s) for c, s in zip(conditions[offset:], seeds[offset:], strict=True)
+    ]
+    evaluation = sgda_spec.load_spec(SPEC).evaluate([e.signals for e in episodes])
+    return [int(c) for c in evaluation.cells]
+
+
+def coverage(episodes: int, seed: int, jobs: int) -> dict[str, list[int]]:
+    counts: dict[str, list[int]] = {}
+    parts = 4 * jobs
+    bounds = np.linspace(0, episodes, parts + 1).astype(int)
+    with process_pool(jobs) as pool:
+        for expert in sim.EXPERT_NAMES:
+            tasks = [(expert, int(b - a), seed, int(a)) for a, b in itertools.pairwise(bounds)]
+            cells = [c for chunk in pool.map(_cells, tasks) for c in chunk]
+            counts[expert] = np.bincount(cells, minlength=8).tolist()
+    return counts
+
+
+def _describe_cell(index: int) -> str:
+    names = ("collision-free", "no halt", "no hard brake")
+    return ", ".join(n if index >> i & 1 else f"NOT {n}" for i, n in enumerate(names))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--repeats", type=int, default=5, help="repeats per speed figure (best is kept)")
+    parser.add_argument("--episodes", type=int, default=40, help="episodes per speed repeat")
+    parser.add_argument(
+        "--coverage", type=int, default=2000, help="episodes per expert for coverage (0: skip)"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the coverage conditions")
+    parser.add_argument("--jobs", type=int, default=2, help="processes for the coverage run")
+    args = parser.parse_args(argv)
+
+    results: dict[str, object] = {
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "targets": {"steps_per_s_per_core": TARGET_STEPS_PER_CORE, "scaling_2_processes": TARGET_SCALING},
+    }
+    figures = speed(args.repeats, args.episodes)
+    results["speed"] = figures
+    checks = {
+        "autopilot 1 process": figures["autopilot_steps_per_s_1_process"] >= TARGET_STEPS_PER_CORE,
+        "autopilot 2 processes": figures["scaling_2_processes"] >= TARGET_SCALING,
+        "MLP lock-step": figures["mlp_lockstep_steps_per_s"] >= TARGET_STEPS_PER_CORE,
+    }
+    anchor = figures["anchor_loop_seconds"]
+    print(f"anchor: pure-Python loop {1e3 * anchor:.1f} ms (about 25 ms when this machine is quiet)")
+    print(f"{'':28} {'steps/s':>10} {'target':>16} {'steps/anchor':>13}")
+    rows = [
+        (
+            "autopilot, 1 process",
+            figures["autopilot_steps_per_s_1_process"],
+            f">= {TARGET_STEPS_PER_CORE:.0f}",
+        ),
+        (
+            "autopilot, 2 processes",
+            figures["autopilot_steps_per_s_2_processes"],
+            f"x{figures['scaling_2_processes']:.2f} >= {TARGET_SCALING}",
+        ),
+        ("3x256 MLP, lock-step 64", figures["mlp_lockstep_steps_per_s"], f">= {TARGET_STEPS_PER_CORE:.0f}"),
+    ]
+    for (label, value, target), ok in zip(rows, checks.values(), strict=True):
+        print(f"{label:28} {value:10.0f} {target:>16} {value * anchor:13.0f}  {'ok' if ok else 'MISSED'}")
+
+    if args.coverage > 0:
+        counts = coverage(args.coverage, args.seed, args.jobs)
+        results["coverage"] = {"episodes": args.coverage, "seed": args.seed, "cells": counts}
+        print(
+            f"\ncells of {SPEC.relative_to(ROOT)}, {args.coverage} uniform-prior episodes (seed {args.seed})"
+        )
+        print(f"{'cell':>4}  {'properties that hold':<52}" + "".join(f"{e:>11}" for e in counts))
+        for index in range(8):
+            print(
+                f"{index:>4}  {_describe_cell(index):<52}"
+                + "".join(f"{counts[e][index]:>11}" for e in counts)
+            )
+        for expert, row in counts.items():
+            checks[f"{expert} covers all 8 cells"] = min(row) > 0
+
+    results["checks"] = checks
+    out = ROOT / "benchmarks" / "results" / "sim.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(results, indent=2) + "\n")
+    print(f"\nwrote {out.relative_to(ROOT)}")
+    missed = [name for name, ok in checks.items() if not ok]
+    if missed:
+        print("missed: " + "; ".join(missed))
+    return 1 if missed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,163 @@
+"""The torch back end on the CPU: batch throughput relative to the numpy back end, in one process.
+
+For formulas (a)-(e) of benchmarks/monitors.py on a batch of 1,000 traces x 500 samples (and one
+trace of 10,000), it times the full robustness and verdict signals: numpy (``offline.run``, float64),
+torch exact in float64 and float32, torch smooth (temperature 0.1) in float32, and the smooth
+forward plus backward pass (the gradient of the summed time-0 robustness with respect to both
+signals), which is what a falsifier or a training loss pays per step. Medians over runs; the ratio
+is numpy's time over torch's (above 1: torch is faster). Each case also checks that exact float64
+agrees with numpy to 1e-12. ``--threads`` sets ``torch.set_num_threads`` (default 1: numpy's ufuncs
+use one thread too). Prints a table and writes ``benchmarks/results/torch_backend.json``.
+
+    python benchmarks/torch_backend.py               # the batch and the long trace, 1 thread
+    python benchmarks/torch_backend.py --quick       # the batch only, shorter budget
+    python benchmarks/torch_backend.py --threads 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from monitors import FORMULAS  # the same formulas as the offline benchmark
+
+from sgda_spec.monitor import offline
+from sgda_spec.monitor import torch_backend as tb
+from sgda_spec.monitor.program import lower
+
+RESULTS = Path(__file__).resolve().parent / "results" / "torch_backend.json"
+
+
+def median_seconds(call: Callable[[], object], *, budget: float, max_runs: int = 50) -> float:
+    times: list[float] = []
+    spent = 0.0
+    while len(times) < max_runs:
+        start = time.perf_counter()
+        call()
+        elapsed = time.perf_counter() - start
+        times.append(elapsed)
+        spent += elapsed
+        if spent > budget and len(times) >= 3:
+            break
+    return statistics.median(times)
+
+
+@dataclass
+class Row:
+    formula: str
+    traces: int
+    length: int
+    numpy_ms: float
+    torch64_ms: float
+    torch32_ms: float
+    smooth32_ms: float
+    smooth32_backward_ms: float
+    ratio64: float
+    ratio32: float
+    ratio_smooth32: float
+    max_abs_difference64: float
+
+
+def bench(key: str, x: np.ndarray, y: np.ndarray, *, budget: float) -> Row:
+    program = lower([FORMULAS[key][1]])
+    n, length = x.shape
+    lengths = np.full(n, length, dtype=np.int64)
+    numpy_signals = {"x": x, "y": y}
+    t64 = {"x": torch.as_tensor(x), "y": torch.as_tensor(y)}
+    t32 = {k: v.to(torch.float32) for k, v in t64.items()}
+    lengths_t = torch.as_tensor(lengths)
+
+    numpy_s = median_seconds(lambda: offline.run(program, numpy_signals, lengths), budget=budget)
+    with torch.no_grad():
+        torch64_s = median_seconds(lambda: tb.run(program, t64, lengths_t), budget=budget)
+        torch32_s = median_seconds(lambda: tb.run(program, t32, lengths_t), budget=budget)
+        smooth_s = median_seconds(lambda: tb.run(program, t32, lengths_t, temperature=0.1), budget=budget)
+
+    def forward_backward() -> None:
+        leaves = {k: v.clone().requires_grad_(True) for k, v in t32.items()}
+        rob = tb.run(program, leaves, lengths_t, temperature=0.1).robustness[0]
+        rob[:, 0].sum().backward()
+
+    backward_s = median_seconds(forward_backward, budget=budget)
+
+    expected = offline.run(program, numpy_signals, lengths).robustness[0]
+    got = tb.run(program, t64, lengths_t).robustness[0].numpy()
+    finite = np.isfinite(expected)
+    if not np.array_equal(np.isinf(expected), np.isinf(got)):
+        raise SystemExit(f"({key}) infinities differ from numpy")
+    difference = float(np.max(np.abs(expected[finite] - got[finite]), initial=0.0))
+    if difference > 1e-12:
+        raise SystemExit(f"({key}) torch float64 differs from numpy by {difference:g}")
+    return Row(key, n, length, numpy_s * 1e3, torch64_s * 1e3, torch32_s * 1e3, smooth_s * 1e3,
+               backward_s * 1e3, numpy_s / torch64_s, numpy_s / torch32_s, numpy_s / smooth_s, difference)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="the batch only, shorter time budget")
+    parser.add_argument("--threads", type=int, default=1, help="torch.set_num_threads (default 1)")
+    parser.add_argument("--formulas", default="abcde")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--output", type=Path, default=RESULTS)
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+
+    rng = np.random.default_rng(args.seed)
+    shapes = [(1000, 500)] if args.quick else [(1000, 500), (1, 10_000)]
+    budget = 0.3 if args.quick else 1.5
+    cases = [(rng.uniform(-1, 1, shape), rng.uniform(0, 1, shape)) for shape in shapes]
+
+    header = (f"{'formula':<8}{'traces x T':>13}{'numpy ms':>10}{'torch64':>9}{'torch32':>9}{'smooth32':>9}"
+              f"{'+backward':>10}   numpy/torch: f64   f32  smooth")
+    print(header)
+    print("-" * len(header))
+    rows: list[Row] = []
+    for key in args.formulas:
+        for x, y in cases:
+            row = bench(key, x, y, budget=budget)
+            rows.append(row)
+            shape = f"{row.traces} x {row.length}"
+            print(f"({key})    {shape:>13}{row.numpy_ms:>10.2f}{row.torch64_ms:>9.2f}{row.torch32_ms:>9.2f}"
+                  f"{row.smooth32_ms:>9.2f}{row.smooth32_backward_ms:>10.2f}"
+                  f"{row.ratio64:>19.2f}{row.ratio32:>6.2f}{row.ratio_smooth32:>8.2f}", flush=True)
+    print("times in ms (median); ratios above 1: torch faster than numpy")
+
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    report = {
+        "benchmark": "torch back end on the CPU vs the numpy back end (median wall time, full signals)",
+        "command": " ".join(["python", "benchmarks/torch_backend.py",
+                             *(sys.argv[1:] if argv is None else argv)]),
+        "quick": args.quick,
+        "threads": args.threads,
+        "seed": args.seed,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "torch": torch.__version__,
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "load_average": os.getloadavg()[0],
+        "rows": [asdict(r) for r in rows],
+    }
+    args.output.write_text(json.dumps(report, indent=2) + "\n")
+    print(f"wrote {args.output}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

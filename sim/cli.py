@@ -1,0 +1,190 @@
+"""The `simulate` and `render` subcommands of `sgda-spec` (found through the `sgda_spec.commands`
+entry points). Each configure function adds its arguments to the subcommand's parser and returns the
+function that runs it, which returns the exit code: 0, or 2 after a one-line error on bad input."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections import Counter
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from sim.conditions import CONDITION_SPACE, Conditions
+from sim.dataset import EpisodeFileError, episode_files, episode_name, read_episode, write_episode
+from sim.experts import EXPERT_NAMES, make_expert
+from sim.geometry import MANEUVERS
+from sim.parallel import process_pool
+from sim.rollout import Episode, rollout
+from sim.world import OUTCOMES
+
+Run = Callable[[argparse.Namespace], int]
+
+
+class _BadInput(Exception):
+    """Bad input from the user: reported in one line, exit code 2."""
+
+
+def _fail(command: str, message: str) -> int:
+    print(f"sgda-spec {command}: error: {message}", file=sys.stderr)
+    return 2
+
+
+def configure_simulate(parser: argparse.ArgumentParser) -> Run:
+    parser.description = (
+        "Simulate episodes of an expert driver at the intersection, with conditions drawn from the uniform "
+        "prior, and write one episode file (.npz) per episode into a new directory."
+    )
+    parser.add_argument(
+        "--expert", default="autopilot", help=f"{' or '.join(EXPERT_NAMES)} (default: autopilot)"
+    )
+    parser.add_argument("--episodes", type=int, default=200, help="number of episodes (default: 200)")
+    parser.add_argument(
+        "--seed", type=int, default=0, help="seed for the conditions and the episodes (default: 0)"
+    )
+    parser.add_argument(
+        "--maneuver",
+        default=None,
+        help=f"fix the ego's maneuver to one of {', '.join(MANEUVERS)} (default: any)",
+    )
+    parser.add_argument(
+        "--out", type=Path, required=True, help="directory to write the episodes to (new or empty)"
+    )
+    parser.add_argument(
+        "--action-noise",
+        type=float,
+        default=0.0,
+        help="standard deviation of the correlated noise added to the executed action; labels stay clean "
+        "(default: 0)",
+    )
+    parser.add_argument("--jobs", type=int, default=1, help="worker processes (default: 1)")
+    return _run_simulate
+
+
+def _run_simulate(args: argparse.Namespace) -> int:
+    try:
+        tasks = _simulation_tasks(args)
+    except _BadInput as error:
+        return _fail("simulate", str(error))
+    try:
+        if args.jobs == 1:
+            results = [_simulate(task) for task in tasks]
+        else:
+            with process_pool(args.jobs) as pool:
+                results = list(pool.map(_simulate, tasks, chunksize=max(1, len(tasks) // (8 * args.jobs))))
+    except OSError as error:
+        return _fail("simulate", f"cannot write to {args.out}: {error.strerror or error}")
+    outcomes = Counter(outcome for outcome, _ in results)
+    steps = sum(n for _, n in results)
+    summary = ", ".join(f"{name} {outcomes[name]}" for name in OUTCOMES if outcomes[name])
+    print(f"wrote {len(results)} {args.expert} episodes ({steps} steps) to {args.out}: {summary}")
+    return 0
+
+
+_Task = tuple[dict[str, float | str], int, str, float, str]
+
+
+def _simulation_tasks(args: argparse.Namespace) -> list[_Task]:
+    if args.expert not in EXPERT_NAMES:
+        raise _BadInput(f"unknown expert {args.expert!r}; known: {', '.join(EXPERT_NAMES)}")
+    if args.episodes < 1:
+        raise _BadInput(f"--episodes must be at least 1, got {args.episodes}")
+    if args.jobs < 1:
+        raise _BadInput(f"--jobs must be at least 1, got {args.jobs}")
+    if not (math.isfinite(args.action_noise) and args.action_noise >= 0.0):
+        raise _BadInput(f"--action-noise must be a number >= 0, got {args.action_noise}")
+    space = CONDITION_SPACE
+    if args.maneuver is not None:
+        if args.maneuver not in MANEUVERS:
+            raise _BadInput(f"unknown maneuver {args.maneuver!r}; known: {', '.join(MANEUVERS)}")
+        space = space.restrict(ego_maneuver=args.maneuver)
+    out: Path = args.out
+    if out.exists() and not out.is_dir():
+        raise _BadInput(f"--out {out} exists and is not a directory")
+    if out.is_dir() and any(out.glob("*.npz")):
+        raise _BadInput(f"--out {out} already holds episode files; choose a new or empty directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise _BadInput(f"cannot create --out {out}: {error.strerror or error}") from None
+    rng = np.random.default_rng(args.seed)
+    draws = space.sample(rng, args.episodes)
+    seeds = rng.integers(0, 2**31 - 1, size=args.episodes).tolist()
+    return [
+        (values, seed, args.expert, args.action_noise, str(out / episode_name(i)))
+        for i, (values, seed) in enumerate(zip(draws, seeds, strict=True))
+    ]
+
+
+def _simulate(task: _Task) -> tuple[str, int]:
+    values, seed, expert, noise, path = task
+    episode = rollout(
+        make_expert(expert), Conditions.from_mapping(values), seed=seed, action_noise=noise or None
+    )
+    write_episode(path, episode)
+    return episode.outcome, episode.steps
+
+
+def configure_render(parser: argparse.ArgumentParser) -> Run:
+    parser.description = (
+        "Draw episodes top-down: a PNG of the paths of one or more episodes (roads, buildings, both cars, "
+        "the collision point), or with --gif an animated GIF of one episode."
+    )
+    parser.add_argument("episodes", nargs="+", type=Path, help="episode files, or directories of them")
+    parser.add_argument(
+        "--out", type=Path, required=True, help="the picture to write (.png, or .gif with --gif)"
+    )
+    parser.add_argument("--gif", action="store_true", help="animate one episode instead")
+    parser.add_argument(
+        "--size", type=int, default=None, help="picture side in pixels (default: 800, GIF 600)"
+    )
+    parser.add_argument("--every", type=int, default=2, help="GIF: draw every n-th step (default: 2)")
+    return _run_render
+
+
+def _run_render(args: argparse.Namespace) -> int:
+    from sim import render  # pillow is needed only here
+
+    try:
+        episodes = _read_episodes(args.episodes)
+        if args.gif and len(episodes) != 1:
+            raise _BadInput(f"--gif animates one episode; got {len(episodes)}")
+        size = args.size if args.size is not None else (600 if args.gif else 800)
+        if size < 64:
+            raise _BadInput(f"--size must be at least 64, got {size}")
+        if args.every < 1:
+            raise _BadInput(f"--every must be at least 1, got {args.every}")
+        if not args.out.parent.is_dir():
+            raise _BadInput(f"cannot write --out {args.out}: no directory {args.out.parent}")
+        if args.gif:
+            frames = render.animate_episode(episodes[0], args.out, size=size, every=args.every)
+            print(f"wrote {args.out} ({frames} frames)")
+        else:
+            render.plot_episodes(episodes, args.out, size=size)
+            print(f"wrote {args.out} ({len(episodes)} episodes)")
+    except _BadInput as error:
+        return _fail("render", str(error))
+    except OSError as error:
+        return _fail("render", f"cannot write {args.out}: {error.strerror or error}")
+    return 0
+
+
+def _read_episodes(paths: list[Path]) -> list[Episode]:
+    files: list[Path] = []
+    for path in paths:
+        if path.is_dir():
+            found = episode_files(path)
+            if not found:
+                raise _BadInput(f"no episode files (.npz) in {path}")
+            files.extend(found)
+        elif path.exists():
+            files.append(path)
+        else:
+            raise _BadInput(f"no such file or directory: {path}")
+    try:
+        return [read_episode(f) for f in files]
+    except EpisodeFileError as error:
+        raise _BadInput(str(error)) from None

@@ -1,0 +1,160 @@
+"""The online monitor against the offline numpy back end: exactly the same signal, sample by sample, on
+every prefix; verdicts at time 0 that are sound while open and exact at the end."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from sgda_spec import ast
+from sgda_spec.monitor import offline
+from sgda_spec.monitor.online import OnlineMonitor, PartitionOnlineMonitor, Status
+from sgda_spec.monitor.program import Program, lower
+from sgda_spec.testing.strategies import core_formulas, traces
+
+SIGNALS = ("x", "y")
+SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+def offline_signal(program: Program, trace: dict[str, np.ndarray], length: int,
+                   output: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    columns = {name: column[None, :length] for name, column in trace.items()}
+    result = offline.run(program, columns, np.array([length]), outputs=[output])
+    return result.robustness[0][0, :length], result.satisfied[0][0, :length]
+
+
+def feed(monitor: OnlineMonitor, trace: dict[str, np.ndarray], length: int, *, period: float = 1.0) -> list:
+    out = []
+    for k in range(length):
+        sample = monitor.update(k * period, **{name: float(column[k]) for name, column in trace.items()})
+        if monitor.delay is None or k < monitor.delay:
+            assert sample is None
+        else:
+            assert sample is not None
+            out.append(sample)
+    return out
+
+
+def same(got: list, robustness: np.ndarray, satisfied: np.ndarray) -> None:
+    assert len(got) == len(robustness)
+    assert np.array_equal(np.array([g[1] for g in got], dtype=float), robustness, equal_nan=True)
+    assert np.array_equal(np.array([g[2] for g in got], dtype=bool), satisfied)
+
+
+@SETTINGS
+@given(core_formulas(SIGNALS, max_leaves=6, max_bound=5), traces(SIGNALS, max_length=16))
+def test_updates_then_finish_give_the_offline_signal(formula: ast.Node, trace: dict[str, np.ndarray]) -> None:
+    program = lower([formula])
+    length = len(trace["x"])
+    robustness, satisfied = offline_signal(program, trace, length)
+    monitor = OnlineMonitor(program)
+    assert monitor.delay == program.future_horizon(0)
+    got = feed(monitor, trace, length)
+    # What the updates returned is decided: it is the offline value of the whole trace already.
+    same(got, robustness[: len(got)], satisfied[: len(got)])
+    rest = monitor.finish()
+    if monitor.delay is None:
+        assert got == [] and rest == []
+    else:
+        same(got + rest, robustness, satisfied)
+        assert [g[0] for g in got + rest] == [float(k) for k in range(length)]
+    verdict = monitor.verdict
+    assert verdict.lower == verdict.upper or math.isnan(verdict.lower)
+    assert verdict.holds is bool(satisfied[0])
+    assert np.array_equal([verdict.lower], robustness[:1], equal_nan=True)
+
+
+@SETTINGS
+@given(core_formulas(SIGNALS, max_leaves=4, max_bound=12), traces(SIGNALS, max_length=40), st.data())
+def test_every_prefix_with_finish_gives_the_offline_signal_of_that_prefix(
+        formula: ast.Node, trace: dict[str, np.ndarray], data: st.DataObject) -> None:
+    # Windows of up to 12 samples over up to 40: the block structures wrap several times.
+    program = lower([formula])
+    length = data.draw(st.integers(1, len(trace["x"])), label="prefix")
+    robustness, satisfied = offline_signal(program, trace, length)
+    monitor = OnlineMonitor(program)
+    got = feed(monitor, trace, length) + monitor.finish()
+    if monitor.delay is not None:
+        same(got, robustness, satisfied)
+    assert monitor.verdict.holds is bool(satisfied[0])
+
+
+@SETTINGS
+@given(core_formulas(SIGNALS, max_leaves=5, max_bound=4, period=0.1), traces(SIGNALS, max_length=12))
+def test_periods_other_than_one(formula: ast.Node, trace: dict[str, np.ndarray]) -> None:
+    program = lower([formula], period=0.1)
+    length = len(trace["x"])
+    robustness, satisfied = offline_signal(program, trace, length)
+    monitor = OnlineMonitor(program)
+    got = feed(monitor, trace, length, period=0.1) + monitor.finish()
+    if monitor.delay is not None:
+        same(got, robustness, satisfied)
+        assert [g[0] for g in got] == [k * 0.1 for k in range(length)]
+
+
+@SETTINGS
+@given(core_formulas(SIGNALS, max_leaves=6, max_bound=4), traces(SIGNALS, max_length=14))
+def test_open_verdicts_bound_every_continuation(formula: ast.Node, trace: dict[str, np.ndarray]) -> None:
+    """After each sample the verdict covers both ends it can still have: the trace ending now and the
+    trace going on as drawn."""
+    program = lower([formula])
+    length = len(trace["x"])
+    whole = offline_signal(program, trace, length)
+    monitor = OnlineMonitor(program)
+    for k in range(length):
+        monitor.update(float(k), x=float(trace["x"][k]), y=float(trace["y"][k]))
+        verdict = monitor.verdict
+        for robustness, satisfied in (whole, offline_signal(program, trace, k + 1)):
+            value, holds = float(robustness[0]), bool(satisfied[0])
+            if verdict.status is Status.HOLDS:
+                assert holds
+            if verdict.status is Status.VIOLATED:
+                assert not holds
+            if not math.isnan(value):
+                assert verdict.lower <= value <= verdict.upper
+        if monitor.delay is not None and k >= monitor.delay:
+            # Decided once its horizon has passed.
+            assert verdict.lower == verdict.upper or math.isnan(verdict.lower)
+            assert verdict.decided
+
+
+@SETTINGS
+@given(st.lists(core_formulas(SIGNALS, max_leaves=4, max_bound=4), min_size=1, max_size=4),
+       traces(SIGNALS, max_length=12))
+def test_partition_monitor_ends_with_the_offline_verdicts_at_time_zero(
+        formulas: list[ast.Node], trace: dict[str, np.ndarray]) -> None:
+    program = lower(formulas)  # shared sub-formulas are hash-consed into one program
+    length = len(trace["x"])
+    columns = {name: column[None, :] for name, column in trace.items()}
+    robustness, satisfied = offline.run_at_zero(program, columns, np.array([length]))
+    monitor = PartitionOnlineMonitor(program, names=[f"p{i}" for i in range(len(formulas))])
+    cells: set[int] = set()
+    for k in range(length):
+        state = monitor.update(float(k), x=float(trace["x"][k]), y=float(trace["y"][k]))
+        if state.decided:
+            assert state.cell is not None
+            cells.add(state.cell)
+    final = monitor.finish()
+    expected = sum(1 << i for i in range(len(formulas)) if satisfied[0, i])
+    assert final.decided and final.cell == expected
+    assert cells <= {expected}  # a decided cell never changes
+    assert final.possible(expected)
+    assert [v.lower for v in final.verdicts] == list(robustness[0]) or np.isnan(robustness).any()
+
+
+def test_arithmetic_that_makes_nan_propagates_as_offline() -> None:
+    # 0/0 and sqrt of a negative number are NaN (inputs never are); min and max propagate it.
+    x, zero = ast.Name("x"), ast.Num(0.0)
+    ratio = ast.Compare(">", ast.BinOp("/", x, x), zero)
+    root = ast.Compare("<", ast.Call("sqrt", (x,)), ast.Num(2.0))
+    formula = ast.Logic("or", ast.Temporal("always", ast.Interval(zero, ast.Num(2.0)), ratio),
+                        ast.Temporal("once", None, root))
+    trace = {"x": np.array([1.0, 0.0, -1.0, 4.0, 2.0, 0.0, 9.0])}
+    program = lower([formula])
+    robustness, satisfied = offline_signal(program, trace, 7)
+    assert np.isnan(robustness).any()
+    monitor = OnlineMonitor(program)
+    same(feed(monitor, trace, 7) + monitor.finish(), robustness, satisfied)

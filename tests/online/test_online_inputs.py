@@ -1,0 +1,166 @@
+"""Bad samples raise a TraceError naming the signal and sample, and leave the monitor as it was."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sgda_spec import ast
+from sgda_spec.errors import SpecError, TraceError
+from sgda_spec.monitor import offline
+from sgda_spec.monitor.online import OnlineMonitor, PartitionOnlineMonitor
+from sgda_spec.monitor.program import lower
+
+X, Y = ast.Name("x"), ast.Name("y")
+# Past, future and unbounded parts, so every kind of state is exercised.
+FORMULA = ast.Logic("and", ast.Temporal("historically", ast.Interval(ast.Num(0.0), ast.Num(3.0)),
+                                        ast.Compare("<", X, ast.Num(0.9))),
+                    ast.Temporal("eventually", ast.Interval(ast.Num(1.0), ast.Num(2.0)),
+                                 ast.Compare(">=", Y, X)))
+VALUES = [(0.1, 0.5), (0.7, 0.2), (0.3, 0.3), (0.95, 1.0), (0.2, 0.0), (0.5, 0.6)]
+
+
+def monitor(period: float = 1.0, **kw: object) -> OnlineMonitor:
+    return OnlineMonitor(lower([FORMULA], period=period), **kw)  # type: ignore[arg-type]
+
+
+def run(m: OnlineMonitor, samples: list[tuple[float, float]], start: int = 0, period: float = 1.0) -> list:
+    return [m.update((start + k) * period, x=x, y=y) for k, (x, y) in enumerate(samples)] + m.finish()
+
+
+BAD_SAMPLES = [
+    pytest.param(3.0, {"x": 0.1}, "missing signal", "signal 'y': sample 3", id="missing"),
+    pytest.param(3.0, {"x": 0.1, "yy": 0.2}, "missing signal", "did you mean 'yy'?", id="typo"),
+    pytest.param(3.0, {"x": math.nan, "y": 0.2}, "NaN value", "signal 'x': sample 3", id="nan"),
+    pytest.param(3.0, {"x": np.float64("nan"), "y": 0.2}, "NaN value", "sample 3", id="numpy-nan"),
+    pytest.param(3.0, {"x": "0.5", "y": 0.2}, "expected a number", "signal 'x'", id="string"),
+    pytest.param(3.0, {"x": None, "y": 0.2}, "expected a number", "signal 'x'", id="none"),
+    pytest.param(4.0, {"x": 0.1, "y": 0.2}, "does not follow 2 by the sampling period 1", "signal 'time'",
+                 id="skipped-sample"),
+    pytest.param(2.0, {"x": 0.1, "y": 0.2}, "does not follow", "sample 3", id="repeated-time"),
+    pytest.param(2.5, {"x": 0.1, "y": 0.2}, "does not follow", "sample 3", id="half-step"),
+    pytest.param(math.nan, {"x": 0.1, "y": 0.2}, "does not follow", "sample 3", id="nan-time"),
+    pytest.param("3", {"x": 0.1, "y": 0.2}, "time must be a number", "sample 3", id="string-time"),
+]
+
+
+@pytest.mark.parametrize(("t", "signals", "message", "where"), BAD_SAMPLES)
+def test_a_rejected_sample_changes_nothing(t: object, signals: dict[str, object], message: str,
+                                           where: str) -> None:
+    good = monitor()
+    expected = run(good, VALUES)
+    m = monitor()
+    got = [m.update(float(k), x=x, y=y) for k, (x, y) in enumerate(VALUES[:3])]
+    before = m.verdict
+    with pytest.raises(TraceError) as caught:
+        m.update(t, **signals)  # type: ignore[arg-type]
+    assert isinstance(caught.value, SpecError)
+    text = str(caught.value)
+    assert message in text and where in text, text
+    assert m.samples == 3 and m.verdict == before
+    assert got + run(m, VALUES[3:], start=3) == expected
+
+
+def test_first_sample_time_must_be_finite() -> None:
+    m = monitor()
+    with pytest.raises(TraceError, match="time is inf"):
+        m.update(math.inf, x=0.1, y=0.2)
+    assert m.samples == 0
+    assert run(m, VALUES) == run(monitor(), VALUES)
+
+
+def test_time_may_start_anywhere_and_jitter_within_one_percent() -> None:
+    m = monitor(period=0.05)
+    times = [100.0 + 0.05 * k + (0.0002 if k % 2 else -0.0002) for k in range(len(VALUES))]
+    out = [m.update(t, x=x, y=y) for t, (x, y) in zip(times, VALUES, strict=True)] + m.finish()
+    assert [o[0] for o in out if o is not None] == times
+    assert [o[1:] for o in out if o is not None] == [o[1:] for o in run(monitor(period=0.05), VALUES,
+                                                                          period=0.05) if o is not None]
+
+
+def test_values_of_other_numeric_types_are_converted() -> None:
+    m = monitor()
+    samples = [(np.float32(0.25), 1), (True, np.int64(0)), (0.5, np.float64(0.75))]
+    out = [m.update(float(k), x=x, y=y) for k, (x, y) in enumerate(samples)] + m.finish()
+    reference = run(monitor(), [(0.25, 1.0), (1.0, 0.0), (0.5, 0.75)])
+    assert out == reference
+    assert all(type(o[1]) is float for o in out if o is not None)
+
+
+def test_extra_keys_are_ignored() -> None:
+    m = monitor()
+    out = [m.update(float(k), x=x, y=y, speed=3.0, t=1, self=2) for k, (x, y) in enumerate(VALUES)]
+    assert out + m.finish() == run(monitor(), VALUES)
+
+
+def test_signal_types_check_int_and_bool_values() -> None:
+    p = ast.Compare(">", ast.Name("p"), ast.Num(0.5))
+    n = ast.Compare(">=", ast.Name("n"), ast.Num(2.0))
+    program = lower([ast.Logic("and", p, n)])
+    m = OnlineMonitor(program, signal_types={"p": "bool", "n": "int"})
+    assert m.update(0.0, p=True, n=3) == (0.0, 0.5, True)
+    with pytest.raises(TraceError, match=r"bool signal has value 0.5, expected 0/1 or true/false"):
+        m.update(1.0, p=0.5, n=3)
+    with pytest.raises(TraceError, match=r"signal 'n': sample 1: int signal has value 2.5"):
+        m.update(1.0, p=1, n=2.5)
+    with pytest.raises(TraceError, match=r"int signal has value inf"):
+        m.update(1.0, p=1, n=math.inf)
+    assert m.update(1.0, p=0, n=2.0) == (1.0, -0.5, False)
+
+
+def test_infinite_values_are_accepted_as_offline() -> None:
+    samples = [(0.1, math.inf), (-math.inf, 0.2), (0.3, 0.4), (math.inf, math.inf)]
+    out = [o for o in run(monitor(), samples) if o is not None]
+    columns = {"x": np.array([[x for x, _ in samples]]), "y": np.array([[y for _, y in samples]])}
+    result = offline.run(lower([FORMULA]), columns, np.array([4]))
+    assert np.array_equal([o[1] for o in out], result.robustness[0][0], equal_nan=True)
+    assert [o[2] for o in out] == list(result.satisfied[0][0])
+
+
+def test_finish_before_any_sample_is_an_empty_trace() -> None:
+    m = monitor()
+    with pytest.raises(TraceError, match="empty trace"):
+        m.finish()
+    assert run(m, VALUES) == run(monitor(), VALUES)
+
+
+def test_no_updates_after_finish_until_reset() -> None:
+    m = monitor()
+    first = run(m, VALUES)
+    with pytest.raises(RuntimeError, match="finish"):
+        m.update(float(len(VALUES)), x=0.1, y=0.2)
+    with pytest.raises(RuntimeError, match="already"):
+        m.finish()
+    m.reset()
+    assert m.samples == 0
+    assert run(m, VALUES) == first
+
+
+def test_partition_monitor_rejects_bad_samples_the_same_way() -> None:
+    program = lower([FORMULA, ast.Temporal("always", None, ast.Compare(">", X, ast.Num(0.0)))])
+    m = PartitionOnlineMonitor(program, names=("a", "b"))
+    m.update(0.0, x=0.1, y=0.2)
+    with pytest.raises(TraceError, match="signal 'y': sample 1: missing signal"):
+        m.update(1.0, x=0.1)
+    with pytest.raises(TraceError, match="does not follow"):
+        m.update(3.0, x=0.1, y=0.2)
+    assert m.samples == 1
+    with pytest.raises(ValueError, match="3 names for 2 outputs"):
+        PartitionOnlineMonitor(program, names=("a", "b", "c"))
+
+
+def test_output_out_of_range() -> None:
+    with pytest.raises(IndexError, match="output 1 out of range"):
+        OnlineMonitor(lower([FORMULA]), 1)
+
+
+def test_formulas_without_signals() -> None:
+    m = OnlineMonitor(lower([ast.BoolLit(True)]))
+    assert m.signals == () and m.update(0.0, x=1.0) == (0.0, math.inf, True)
+    late = ast.Temporal("eventually", ast.Interval(ast.Num(1.0), ast.Num(2.0)), ast.BoolLit(True))
+    m = OnlineMonitor(lower([late]))
+    assert [m.update(float(k)) for k in range(3)] == [None, None, (0.0, math.inf, True)]
+    # At the last samples the window runs past the end: empty, so -inf and false.
+    assert m.finish() == [(1.0, math.inf, True), (2.0, -math.inf, False)]

@@ -1,0 +1,82 @@
+"""``sgda-spec experiment``: bad input is refused with one line and exit status 2 before any work; a
+tiny run on the intersection goes end to end and a second invocation resumes it."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import pytest
+
+from sim.experiment import configure_experiment
+
+TINY = [
+    "--workers", "0", "--no-progress", "--methods", "sgda,uniform", "--initial", "4", "--rounds", "1",
+    "--samples", "4", "--selected", "2", "--test-episodes", "6", "--test-min-per-cell", "0",
+    "--test-max-draws", "6", "--epochs", "1", "--hidden", "8",
+]  # fmt: skip
+
+
+def experiment(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="sgda-spec experiment")
+    run = configure_experiment(parser)
+    return run(parser.parse_args(argv))
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (
+            ["--methods", "sgda,dagger"],
+            "unknown method(s) dagger; known: sgda, ind-props, single-spec, uniform",
+        ),
+        (["--expert", "racer"], "unknown expert 'racer'; known: autopilot, student"),
+        (["--maneuver", "u-turn"], "unknown maneuver 'u-turn'; known: straight, left, right"),
+        (["--samples", "10", "--selected", "20"], "cannot select m=20 of k=10 samples: m must be <= k"),
+        (["--test-episodes", "10", "--test-min-per-cell", "5"], "cannot hold 5 in each of 8 cells"),
+        (["--spec", "missing.spec"], "missing.spec"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2_before_any_work(
+    argv: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run_dir = tmp_path / "run"
+    assert experiment([*argv, "--run-dir", str(run_dir)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("sgda-spec experiment: error: ") and message in err[-1]
+    assert not run_dir.exists()
+
+
+def test_unknown_spec_param_is_a_spec_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert experiment(["--set", "brake_limt=0.5", "--run-dir", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown param 'brake_limt'" in err and "brake_limit" in err
+    assert not (tmp_path / "run").exists()
+
+
+def test_tiny_run_end_to_end_then_resume(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    run_dir = tmp_path / "run"
+    assert experiment([*TINY, "--run-dir", str(run_dir)]) == 0
+    out = capsys.readouterr().out
+    assert "SGDA" in out and "Uniform" in out and str(run_dir / "report" / "report.md") in out
+    results = json.loads((run_dir / "report" / "results.json").read_text())
+    assert results["problem"]["expert"] == "autopilot" and results["problem"]["maneuver"] == "straight"
+    assert results["methods"]["sgda"]["expert_queries"] == {"0": 6}
+    assert (run_dir / "report" / "per_cell.png").exists()
+    # Again: nothing left to do, the same report.
+    assert experiment([*TINY, "--run-dir", str(run_dir)]) == 0
+    again = json.loads((run_dir / "report" / "results.json").read_text())
+    assert again["methods"] == results["methods"]
+    # Different sizes in the same directory: refused.
+    assert experiment([*TINY, "--epochs", "2", "--run-dir", str(run_dir)]) == 2
+    assert (
+        "holds a different configuration (config.learner.epochs: 1 there, 2 now)" in capsys.readouterr().err
+    )
+
+
+def test_turns_learn_the_pedals_and_the_expert_steers(tmp_path: Path) -> None:
+    run_dir = tmp_path / "left"
+    assert experiment([*TINY, "--maneuver", "left", "--methods", "uniform", "--run-dir", str(run_dir)]) == 0
+    results = json.loads((run_dir / "report" / "results.json").read_text())
+    assert results["problem"]["learner_steers"] is False

@@ -1,0 +1,258 @@
+"""The SGDA loop end to end on the toy car-following environment: it runs with any environment that
+offers a space and rollout(), every method spends the same expert budget and only on selected
+conditions, results repeat from the seed (in this process or in workers), and an interrupted run
+resumes to the same results."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import pytest
+
+from sgda_spec.sgda import toy
+from sgda_spec.sgda.environment import Conditions, Driver, Expert, Trajectory
+from sgda_spec.sgda.learner import BCConfig, BCPolicy
+from sgda_spec.sgda.loop import METHODS, ConfigError, ExperimentConfig, Problem
+from sgda_spec.sgda.runner import run_experiment
+from sgda_spec.sgda.space import ParameterSpace
+
+CONFIG = ExperimentConfig(
+    seeds=(0,),
+    initial_episodes=12,
+    rounds=2,
+    samples=4,
+    selected=2,
+    test_episodes=24,
+    test_min_per_cell=2,
+    test_max_draws=72,
+    test_chunk=24,
+    learner=BCConfig(hidden=(16, 16), epochs=3, batch_size=64),
+)
+
+
+class Recording:
+    """A user's environment with nothing but ``space`` and ``rollout`` (no batching), which records
+    every expert query and can fail on the n-th demonstration."""
+
+    log: ClassVar[list[tuple[str, str, int]]] = []
+    fail_at: ClassVar[int | None] = None
+
+    def __init__(self) -> None:
+        self.inner = toy.CarFollowing()
+
+    @property
+    def space(self) -> ParameterSpace:
+        return self.inner.space
+
+    def rollout(self, driver: Driver, conditions: Conditions, seed: int) -> Trajectory:
+        if isinstance(driver, Expert):
+            Recording.log.append((driver.value, json.dumps(dict(conditions), sort_keys=True), seed))
+            demos = sum(1 for kind, _, _ in Recording.log if kind == "demonstration")
+            if (
+                driver is Expert.DEMONSTRATION
+                and Recording.fail_at is not None
+                and demos >= Recording.fail_at
+            ):
+                raise RuntimeError("simulated crash")
+        return self.inner.rollout(driver, conditions, seed)
+
+
+def recording_problem() -> Problem:
+    plain = toy.problem()
+    return replace(plain, environment=Recording)
+
+
+def comparable(results: dict[str, Any]) -> str:
+    return json.dumps({k: results[k] for k in ("methods", "test_set", "cells")}, sort_keys=True, default=str)
+
+
+@pytest.fixture(scope="module")
+def reference(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> tuple[Path, dict[str, Any], list[tuple[str, str, int]]]:
+    root = tmp_path_factory.mktemp("reference")
+    Recording.log, Recording.fail_at = [], None
+    results = run_experiment(recording_problem(), CONFIG, root, workers=0, progress=False)
+    return root, json.loads(json.dumps(results, default=lambda o: o.tolist())), list(Recording.log)
+
+
+def states(root: Path, method: str) -> list[dict[str, Any]]:
+    return [
+        json.loads((root / "seed0" / method / f"round{r}" / "state.json").read_text())
+        for r in range(CONFIG.rounds)
+    ]
+
+
+def test_report_holds_every_method_and_file(reference: tuple[Path, dict[str, Any], Any]) -> None:
+    root, results, _ = reference
+    assert set(results["methods"]) == {"initial", *METHODS}
+    for name in (
+        "results.json",
+        "report.md",
+        "outcome_matching.png",
+        "dtw.png",
+        "per_cell.png",
+        "confusion.png",
+    ):
+        assert (root / "report" / name).stat().st_size > 0
+    report = (root / "report" / "report.md").read_text()
+    assert "| ✓ | ✓ | ✓ |" in report and "SGDA" in report and "Single-Spec" in report
+    for entry in results["methods"].values():
+        summary = entry["summary"]
+        assert 0.0 <= summary["outcome_matching"]["mean"] <= 1.0
+        assert summary["dtw_mean"]["mean"] >= 0.0 and summary["l1"]["mean"] >= 0.0
+        assert np.sum(entry["confusion"]) == results["test_set"]["episodes"] == CONFIG.test_episodes
+    counts = np.array(results["test_set"]["counts"])
+    reached = np.array(results["test_set"]["draw_counts"]) > 0
+    assert np.all(
+        counts[reached]
+        >= np.minimum(CONFIG.test_min_per_cell, np.array(results["test_set"]["draw_counts"])[reached])
+    )
+
+
+def test_every_method_spends_the_same_expert_budget_on_selected_conditions_only(
+    reference: tuple[Path, dict[str, Any], list[tuple[str, str, int]]],
+) -> None:
+    root, results, log = reference
+    demonstrated = Counter((c, s) for kind, c, s in log if kind == "demonstration")
+    accounted: Counter[tuple[str, int]] = Counter()
+    initial = json.loads((root / "seed0" / "initial" / "state.json").read_text())
+    accounted.update(
+        (json.dumps(c, sort_keys=True), s)
+        for c, s in zip(initial["conditions"], initial["seeds"], strict=True)
+    )
+    for method in METHODS:
+        assert results["methods"][method]["expert_queries"] == {
+            "0": CONFIG.initial_episodes + CONFIG.rounds * CONFIG.selected
+        }
+        for state in states(root, method):
+            assert len(state["conditions"]) == CONFIG.selected
+            accounted.update(
+                (json.dumps(c, sort_keys=True), s)
+                for c, s in zip(state["conditions"], state["seeds"], strict=True)
+            )
+            if method != "uniform":
+                pool = state["pool"]
+                assert len(pool) == CONFIG.samples
+                # The demonstrated conditions are the selected pool entries, and nothing else.
+                assert [pool[i]["conditions"] for i in state["selected"]] == state["conditions"]
+    assert demonstrated == accounted
+    assert (
+        sum(demonstrated.values()) == CONFIG.initial_episodes + len(METHODS) * CONFIG.rounds * CONFIG.selected
+    )
+    references = sum(1 for kind, _, _ in log if kind == "reference")
+    assert references == results["test_set"]["draws"]  # the unperturbed expert drives only the test set
+
+
+def test_sgda_aims_at_cells_by_ucb_and_selects_by_mismatch(
+    reference: tuple[Path, dict[str, Any], Any],
+) -> None:
+    root, _, _ = reference
+    for state in states(root, "sgda"):
+        guided = [p for p in state["pool"] if p["origin"] != "prior"]
+        assert len(guided) == CONFIG.samples - CONFIG.sampling.seeding_size(CONFIG.samples)
+        assert all(p["origin"].startswith("cell:") for p in guided)
+        assert sum(state["attempts"].values()) == len(guided)
+    ind = states(root, "ind-props")[0]
+    assert {key.split(":")[0] for key in ind["attempts"]} == {"violate"}
+    assert states(root, "single-spec")[0]["attempts"] == {"violate_all": 2}
+
+
+def test_same_seed_same_results_in_worker_processes(
+    reference: tuple[Path, dict[str, Any], Any], tmp_path: Path
+) -> None:
+    root, results, _ = reference
+    again = run_experiment(toy.problem(), CONFIG, tmp_path / "run", workers=2, progress=False)
+    assert comparable(json.loads(json.dumps(again, default=lambda o: o.tolist()))) == comparable(results)
+    for method in METHODS:
+        a = BCPolicy.load(root / "seed0" / method / f"round{CONFIG.rounds - 1}" / "model.pt")
+        b = BCPolicy.load(tmp_path / "run" / "seed0" / method / f"round{CONFIG.rounds - 1}" / "model.pt")
+        assert all(np.array_equal(x, y) for (x, _), (y, _) in zip(a.layers, b.layers, strict=True))
+        assert states(root, method) == [
+            {**s, "timings": None} | {"timings": states(root, method)[i]["timings"]}
+            for i, s in enumerate(states(tmp_path / "run", method))
+        ]
+
+
+_KILLED = """
+import json, sys
+from sgda_spec.sgda import toy
+from sgda_spec.sgda.loop import ExperimentConfig
+from sgda_spec.sgda.runner import run_experiment
+config = ExperimentConfig.from_json(json.loads(sys.argv[2]))
+run_experiment(toy.problem(), config, sys.argv[1], workers=0, progress=False)
+"""
+
+
+def test_resume_after_a_kill_and_after_a_crash_gives_the_uninterrupted_results(
+    reference: tuple[Path, dict[str, Any], Any], tmp_path: Path
+) -> None:
+    _, results, _ = reference
+    run_dir = tmp_path / "run"
+    # 1. SIGKILL the run as soon as SGDA's first round is on disk: whatever it was writing is lost.
+    env = os.environ | {"PYTHONPATH": os.pathsep.join(sys.path)}
+    process = subprocess.Popen(
+        [sys.executable, "-c", _KILLED, str(run_dir), json.dumps(CONFIG.to_json())],
+        env=env,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while not (run_dir / "seed0" / "sgda" / "round0").exists():
+            assert process.poll() is None, "the run ended before it could be killed"
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+    finally:
+        os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+    assert not (run_dir / "report").exists()
+    # 2. Resume, and crash in the middle of the third method's second round.
+    Recording.log = []
+    before = CONFIG.rounds * CONFIG.selected + CONFIG.selected  # ind-props, then single-spec's first round
+    if not (run_dir / "seed0" / "sgda" / "round1").exists():
+        before += CONFIG.selected  # the kill came before SGDA's second round
+    Recording.fail_at = before + 2
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        run_experiment(recording_problem(), CONFIG, run_dir, workers=0, progress=False)
+    assert (run_dir / "seed0" / "single-spec" / "round0").exists()
+    assert not (run_dir / "seed0" / "single-spec" / "round1").exists()
+    assert not list(run_dir.rglob("*.tmp-*"))
+    # 3. Resume to the end: the same results as the run that was never interrupted.
+    Recording.log, Recording.fail_at = [], None
+    resumed = run_experiment(recording_problem(), CONFIG, run_dir, workers=0, progress=False)
+    assert comparable(json.loads(json.dumps(resumed, default=lambda o: o.tolist()))) == comparable(results)
+    # Only what was missing was redone: single-spec's second round and the uniform baseline.
+    demos = sum(1 for kind, _, _ in Recording.log if kind == "demonstration")
+    assert demos == CONFIG.selected + CONFIG.rounds * CONFIG.selected
+
+
+def test_a_run_directory_of_another_configuration_is_refused_before_any_work(
+    reference: tuple[Path, dict[str, Any], Any],
+) -> None:
+    root, _, _ = reference
+    before = sorted(str(p) for p in root.rglob("*"))
+    with pytest.raises(ConfigError, match=r"different configuration \(config\.samples: 4 there, 8 now"):
+        run_experiment(toy.problem(), replace(CONFIG, samples=8), root, workers=0, progress=False)
+    with pytest.raises(ConfigError, match="different configuration"):
+        run_experiment(toy.problem(noise=0.2), CONFIG, root, workers=0, progress=False)
+    assert sorted(str(p) for p in root.rglob("*")) == before
+
+
+def test_bad_configurations_are_refused(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="m must be <= k"):
+        replace(CONFIG, selected=5)
+    with pytest.raises(ConfigError, match="unknown method"):
+        replace(CONFIG, methods=("sgda", "dagger"))
+    with pytest.raises(ConfigError, match="cannot hold 5 in each of 8 cells"):
+        run_experiment(toy.problem(), replace(CONFIG, test_min_per_cell=5), tmp_path / "x", workers=0)
+    assert not (tmp_path / "x").exists()

@@ -1,0 +1,140 @@
+from __future__ import annotations
+
+import argparse
+import importlib
+import tomllib
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim.cli import configure_render, configure_simulate
+from sim.dataset import read_dataset
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _run(
+    configure: Callable[[argparse.ArgumentParser], Callable[[argparse.Namespace], int]], *argv: str
+) -> int:
+    parser = argparse.ArgumentParser(prog="sgda-spec x")
+    run = configure(parser)
+    assert parser.description
+    return run(parser.parse_args([str(a) for a in argv]))
+
+
+def test_the_entry_points_name_these_functions() -> None:
+    entry = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["entry-points"][
+        "sgda_spec.commands"
+    ]
+    for name, function in (("simulate", configure_simulate), ("render", configure_render)):
+        module, _, attribute = entry[name].partition(":")
+        assert getattr(importlib.import_module(module), attribute) is function
+
+
+def test_simulate_writes_episodes_the_same_with_any_number_of_jobs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert _run(configure_simulate, "--episodes", 4, "--seed", 3, "--out", tmp_path / "one") == 0
+    assert "wrote 4 autopilot episodes" in capsys.readouterr().out
+    assert _run(configure_simulate, "--episodes", 4, "--seed", 3, "--out", tmp_path / "two", "--jobs", 2) == 0
+    one, two = read_dataset(tmp_path / "one"), read_dataset(tmp_path / "two")
+    assert len(one) == 4
+    for a, b in zip(one, two, strict=True):
+        assert (a.conditions, a.seed, a.outcome) == (b.conditions, b.seed, b.outcome)
+        np.testing.assert_array_equal(a.observations, b.observations)
+        np.testing.assert_array_equal(a.labels, b.labels)
+
+
+def test_simulate_options(tmp_path: Path) -> None:
+    out = tmp_path / "noisy"
+    code = _run(
+        configure_simulate,
+        "--expert",
+        "student",
+        "--episodes",
+        3,
+        "--maneuver",
+        "left",
+        "--action-noise",
+        0.1,
+        "--out",
+        out,
+    )
+    assert code == 0
+    episodes = read_dataset(out)
+    assert {e.conditions.ego_maneuver for e in episodes} == {"left"}
+    assert {e.expert for e in episodes} == {"student"}
+    assert all(not np.array_equal(e.actions[:-1], e.labels[:-1]) for e in episodes)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--expert", "human"], "unknown expert 'human'; known: autopilot, student"),
+        (["--episodes", "0"], "--episodes must be at least 1, got 0"),
+        (["--action-noise", "-1"], "--action-noise must be a number >= 0"),
+        (["--maneuver", "u-turn"], "unknown maneuver 'u-turn'; known: straight, left, right"),
+        (["--jobs", "0"], "--jobs must be at least 1"),
+    ],
+)
+def test_simulate_rejects_bad_input_in_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], message: str
+) -> None:
+    assert _run(configure_simulate, *argv, "--out", tmp_path / "out") == 2
+    err = capsys.readouterr().err
+    assert err.startswith("sgda-spec simulate: error: ") and message in err and err.count("\n") == 1
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_simulate_refuses_unwritable_or_used_outputs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert _run(configure_simulate, "--episodes", 1, "--out", blocker) == 2
+    assert "exists and is not a directory" in capsys.readouterr().err
+    assert _run(configure_simulate, "--episodes", 1, "--out", blocker / "sub") == 2
+    assert "cannot create --out" in capsys.readouterr().err
+    assert _run(configure_simulate, "--episodes", 1, "--out", tmp_path / "set") == 0
+    assert _run(configure_simulate, "--episodes", 1, "--out", tmp_path / "set") == 2
+    assert "already holds episode files" in capsys.readouterr().err
+
+
+def test_render_png_and_gif(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    _run(configure_simulate, "--episodes", 2, "--out", tmp_path / "set")
+    files = sorted((tmp_path / "set").glob("*.npz"))
+    assert _run(configure_render, tmp_path / "set", "--out", tmp_path / "all.png", "--size", 200) == 0
+    assert _run(configure_render, files[0], "--gif", "--every", 10, "--out", tmp_path / "one.gif") == 0
+    assert (tmp_path / "all.png").stat().st_size > 0 and (tmp_path / "one.gif").stat().st_size > 0
+    assert "wrote" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["missing.npz", "--out", "x.png"], "no such file or directory: missing.npz"),
+        (["set", "--gif", "--out", "x.gif"], "--gif animates one episode; got 2"),
+        (["notes.npz", "--out", "x.png"], "notes.npz: cannot read an episode file"),
+        (["set", "--out", "nowhere/x.png"], "cannot write --out nowhere/x.png: no directory nowhere"),
+        (["set", "--size", "8", "--out", "x.png"], "--size must be at least 64, got 8"),
+        (["empty", "--out", "x.png"], "no episode files (.npz) in empty"),
+    ],
+)
+def test_render_rejects_bad_input_in_one_line(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    argv: list[str],
+    message: str,
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    _run(configure_simulate, "--episodes", 2, "--out", "set")
+    Path("notes.npz").write_text("hello")
+    Path("empty").mkdir()
+    capsys.readouterr()
+    assert _run(configure_render, *argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("sgda-spec render: error: ") and message in err and err.count("\n") == 1
+    assert not Path("x.png").exists() and not Path("x.gif").exists()
