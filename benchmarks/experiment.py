@@ -46,6 +46,7 @@ def training_anchor(pairs: int, epochs: int) -> dict[str, float]:
     obs = rng.normal(size=(pairs, sim.OBS_DIM))
     actions = rng.uniform(size=(pairs, 3))
     config = BCConfig(epochs=epochs)
+    train_bc(obs[:1000], actions[:1000], config=BCConfig(epochs=1), seed=0)  # warm-up: lazy initialisation
     start = time.perf_counter()
     train_bc(obs, actions, config=config, seed=0)
     ours = time.perf_counter() - start

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import functools
 import hashlib
+import importlib.resources
 import json
 import os
 import sys
@@ -102,7 +103,16 @@ def _specification(path: str, params: tuple[tuple[str, float], ...]) -> Any:
 
 
 def default_spec() -> Path:
-    return Path(__file__).resolve().parent.parent / "specs" / "intersection.spec"
+    """specs/intersection.spec of the checkout (editable installs), or a copy shipped inside the
+    sgda_spec package (wheels that force-include specs/ as sgda_spec/specs)."""
+    candidates = [
+        Path(__file__).resolve().parent.parent / "specs" / "intersection.spec",
+        Path(str(importlib.resources.files("sgda_spec"))) / "specs" / "intersection.spec",
+    ]
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    raise ConfigError("cannot find specs/intersection.spec (not in this installation); pass --spec PATH")
 
 
 def intersection_problem(
@@ -162,7 +172,7 @@ class _Profile:
 
 
 PAPER = _Profile(200, 2, 200, 100, 500, 20, 4000, 250, 100, (256, 256, 256))
-QUICK = _Profile(30, 2, 24, 12, 80, 4, 320, 40, 30, (128, 128, 128))
+QUICK = _Profile(30, 2, 24, 12, 80, 4, 240, 40, 20, (128, 128, 128))
 
 
 def _positive_int(text: str) -> int:

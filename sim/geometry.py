@@ -254,22 +254,27 @@ def box_gap(x1: float, y1: float, h1: float, x2: float, y2: float, h2: float) ->
         return -overlap
     # Apart: the nearest points include a corner of one box; measure every corner to the other box.
     lx, ly, wx, wy = hl * cr, hl * sr, -hw * sr, hw * cr  # box 2's half axes in box 1's frame
-    best = math.inf
-    for u, v, ax, ay, bx, by in ((u1, v1, lx, ly, wx, wy), (u2, v2, lx, -ly, -wx, wy)):
-        for px, py in (
-            (u + ax + bx, v + ay + by),
-            (u + ax - bx, v + ay - by),
-            (u - ax + bx, v - ay + by),
-            (u - ax - bx, v - ay - by),
-        ):
-            ex = abs(px) - hl
-            ey = abs(py) - hw
-            if ex <= 0.0:
-                d = ey
-            elif ey <= 0.0:
-                d = ex
-            else:
-                d = math.hypot(ex, ey)
-            if d < best:
-                best = d
-    return best
+    f = _corner_to_box
+    a, b, c, d = u1 + lx, v1 + ly, u1 - lx, v1 - ly
+    e, g, h, k = u2 + lx, v2 - ly, u2 - lx, v2 + ly  # box 1's corners in box 2's frame
+    return min(
+        f(a + wx, b + wy),
+        f(a - wx, b - wy),
+        f(c + wx, d + wy),
+        f(c - wx, d - wy),
+        f(e - wx, g + wy),
+        f(e + wx, g - wy),
+        f(h - wx, k + wy),
+        f(h + wx, k - wy),
+    )
+
+
+def _corner_to_box(px: float, py: float) -> float:
+    """Distance from a point, in a car's frame, to the car's box."""
+    ex = abs(px) - CAR_LENGTH / 2
+    ey = abs(py) - CAR_WIDTH / 2
+    if ex <= 0.0:
+        return ey
+    if ey <= 0.0:
+        return ex
+    return math.hypot(ex, ey)

@@ -9,6 +9,7 @@ signed clearance between the two boxes is computed exactly in `geometry.box_gap`
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Literal
 
 import numpy as np
@@ -108,6 +109,11 @@ _CARS = 0b001
 _BUILDINGS = 0b010
 _SIGHT_LINES = 0b100
 _SIGHT = pymunk.ShapeFilter(categories=_SIGHT_LINES, mask=_BUILDINGS)
+_BLOCKED = geometry.HALF_ROAD + geometry.BUILDING_SETBACK
+# The bodies' property setters, called directly: assigning the attributes goes through pymunk's
+# typing mixin first, which doubled the cost of these four calls per step.
+_set_velocity: Callable[[pymunk.Body, tuple[float, float]], None] = vars(pymunk.Body)["velocity"].fset
+_set_angular_velocity: Callable[[pymunk.Body, float], None] = vars(pymunk.Body)["angular_velocity"].fset
 
 
 def observation_noise(seed: int, steps: int) -> np.ndarray:
@@ -180,8 +186,12 @@ class World:
         self._contact = True
 
     def _line_of_sight(self) -> bool:
-        hit = self._space.segment_query_first((self.x, self.y), (self.ado_x, self.ado_y), 0.0, _SIGHT)
-        return hit is None
+        x0, y0, x1, y1 = self.x, self.y, self.ado_x, self.ado_y
+        # Every building lies where both |x| and |y| are at least _BLOCKED: a sight line that stays on
+        # one side of that in x, or in y, passes no building and needs no query.
+        if max(abs(x0), abs(x1)) < _BLOCKED or max(abs(y0), abs(y1)) < _BLOCKED:
+            return True
+        return self._space.segment_query_first((x0, y0), (x1, y1), 0.0, _SIGHT) is None
 
     def step(self, throttle: float, brake: float, steer: float) -> None:
         """Applies one control action (throttle and brake in [0, 1], steer in [-1, 1]; values outside
@@ -208,10 +218,10 @@ class World:
         turn = travel * curvature
         mean_heading = self.heading + 0.5 * turn
         ego, ado = self._ego, self._ado
-        ego.velocity = (travel / DT * math.cos(mean_heading), travel / DT * math.sin(mean_heading))
-        ego.angular_velocity = turn / DT
-        ado.velocity = ((ax - self.ado_x) / DT, (ay - self.ado_y) / DT)
-        ado.angular_velocity = (ah - self.ado_heading) / DT
+        _set_velocity(ego, (travel / DT * math.cos(mean_heading), travel / DT * math.sin(mean_heading)))
+        _set_angular_velocity(ego, turn / DT)
+        _set_velocity(ado, ((ax - self.ado_x) / DT, (ay - self.ado_y) / DT))
+        _set_angular_velocity(ado, (ah - self.ado_heading) / DT)
         # Substeps only sample the motion for contacts; stop the clock where the boxes touched.
         space = self._space
         for substep in range(1, SUBSTEPS + 1):

@@ -411,10 +411,17 @@ def _shift_step(kind: str, R: list[float], B: list[bool], a: int, o: int) -> _St
     return step
 
 
-def _window_step(R: list[float], B: list[bool], a: int, o: int, width: int, *, negate: bool = False) -> _Step:
-    """The min (and conjunction of verdicts) of the last ``width`` values of slot ``a``, written to
-    slot ``o``; with ``negate`` the max (and disjunction), computed as the min of negated values
-    (negation is exact). Values before the first count as +inf and true: a window cut at the start.
+# A window may read a comparison ``R[p] - R[q]``, ``R[p] > R[q]`` (``>=`` unless strict) of two
+# input or constant slots itself instead of a comparison node: one node, one call less per update.
+_Compare = tuple[int, int, bool]
+
+
+def _window_step(R: list[float], B: list[bool], a: int, o: int, width: int, *, negate: bool = False,
+                 compare: _Compare | None = None) -> _Step:
+    """The min (and conjunction of verdicts) of the last ``width`` values of slot ``a`` (or of
+    ``compare``), written to slot ``o``; with ``negate`` the max (and disjunction), computed as the
+    min of negated values (negation is exact). Values before the first count as +inf and true: a
+    window cut at the start.
 
     Amortised O(1): the running min of the current block of ``width`` values and the suffix mins
     of the previous block cover any window of ``width`` (van Herk/Gil-Werman); the suffixes are
@@ -423,24 +430,31 @@ def _window_step(R: list[float], B: list[bool], a: int, o: int, width: int, *, n
     after = [INF] * width  # after[i]: min of the previous block from offset i + 1 on
     prefix, offset, age = INF, 0, width  # age: values since the last false one
     last = width - 1
+    fused = compare is not None
+    p, q, strict = compare if compare is not None else (0, 0, False)
 
     def step() -> None:
         nonlocal prefix, offset, age
-        i = offset
+        if fused:
+            x, y = R[p], R[q]
+            v = x - y
+            b = x > y if strict else x >= y
+        else:
+            v, b = R[a], B[a]
         if negate:
-            v = -R[a]
-            age = 0 if B[a] else age + 1
+            v = -v
+            age = 0 if b else age + 1
         else:
-            v = R[a]
-            age = age + 1 if B[a] else 0
+            age = age + 1 if b else 0
+        i = offset
         if i:
-            p = prefix
-            p = prefix = p if p <= v else v if v < p else p + v
+            m = prefix
+            m = prefix = m if m <= v else v if v < m else m + v
         else:
-            p = prefix = v
+            m = prefix = v
         block[i] = v
         x = after[i]
-        x = x if x <= p else p if p < x else x + p
+        x = x if x <= m else m if m < x else x + m
         if i == last:
             m = INF
             for j in range(last, 0, -1):
@@ -455,19 +469,29 @@ def _window_step(R: list[float], B: list[bool], a: int, o: int, width: int, *, n
     return step
 
 
-def _running_step(R: list[float], B: list[bool], a: int, o: int, *, negate: bool = False) -> _Step:
-    """The min (conjunction) of every value of slot ``a`` so far; max (disjunction) with ``negate``."""
+def _running_step(R: list[float], B: list[bool], a: int, o: int, *, negate: bool = False,
+                  compare: _Compare | None = None) -> _Step:
+    """The min (conjunction) of every value of slot ``a`` (or ``compare``) so far; max
+    (disjunction) with ``negate``."""
     value, verdict = (-INF, False) if negate else (INF, True)
+    fused = compare is not None
+    p, q, strict = compare if compare is not None else (0, 0, False)
 
     def step() -> None:
         nonlocal value, verdict
-        v, m = R[a], value
+        if fused:
+            x, y = R[p], R[q]
+            v = x - y
+            b = x > y if strict else x >= y
+        else:
+            v, b = R[a], B[a]
+        m = value
         if negate:
             value = m if m >= v else v if v > m else m + v
-            verdict = verdict or B[a]
+            verdict = verdict or b
         else:
             value = m if m <= v else v if v < m else m + v
-            verdict = verdict and B[a]
+            verdict = verdict and b
         R[o], B[o] = value, verdict
     return step
 
@@ -893,6 +917,22 @@ class _Engine:
             slot = self.slots[i]
         return slot
 
+    def _comparison(self, op: Op) -> tuple[int, int, bool] | None:
+        """For a window that can read its operand, a comparison ``a op b`` of two different inputs
+        or constants (never NaN), the ops ``(p, q, strict)`` such that it is ``p > q`` (``p >= q``),
+        with robustness ``p - q``."""
+        ops = self.program.ops
+        if not isinstance(op, Window) or (op.op in ("historically", "once") and op.lo):
+            return None
+        inner = ops[op.operand]
+        if not isinstance(inner, Predicate) or inner.op in ("==", "!=") or inner.left == inner.right:
+            return None
+        if not all(isinstance(ops[k], Load | Const) for k in (inner.left, inner.right)):
+            return None
+        if inner.op in (">", ">="):
+            return inner.left, inner.right, inner.op == ">"
+        return inner.right, inner.left, inner.op == "<"
+
     def _stream(self, i: int, op: Op) -> None:
         R, B = self.R, self.B
         h = self.horizons[i]
@@ -912,7 +952,12 @@ class _Engine:
                 self.slots[i] = slot = self._slot(INF if v else -INF, v)
                 self.constants[slot] = (R[slot], v)
                 return
-        inputs, m = self._aligned(_operands(op))
+        compare = self._comparison(op)
+        inputs: tuple[int, ...]
+        if compare is not None:
+            inputs, m = (self.stream(compare[0]), self.stream(compare[1])), 0
+        else:
+            inputs, m = self._aligned(_operands(op))
         o = self.slots[i] = self._slot()
         pads: tuple[tuple[float, bool], ...] = ()
         match op:
@@ -934,11 +979,18 @@ class _Engine:
                 pads = ((INF, True),)
             case Window(op=kind, lo=lo, hi=hi):
                 negate = kind in ("eventually", "once")
+                if compare is not None:
+                    fused: _Compare | None = (inputs[0], inputs[1], compare[2])
+                    # Past the end, the sides are padded so that the comparison is the neutral element.
+                    pads = ((-INF, False), (INF, False)) if negate else ((INF, False), (-INF, False))
+                else:
+                    fused = None
+                    pads = ((-INF, False),) if negate else ((INF, True),)
                 if kind in ("always", "eventually"):
                     # At input time k the output is time k - hi, whose window [k - hi + lo, k] is
                     # the last hi - lo + 1 inputs.
                     assert hi is not None, "unbounded future windows have no stream"
-                    step = _window_step(R, B, inputs[0], o, hi - lo + 1, negate=negate)
+                    step = _window_step(R, B, inputs[0], o, hi - lo + 1, negate=negate, compare=fused)
                 else:
                     # The window [k - hi, k - lo] at input time k: a window of hi - lo + 1 over the
                     # operand shifted back by lo (empty before the start).
@@ -946,9 +998,8 @@ class _Engine:
                     if lo:
                         a = self._shifted(a, m, lo, negate)
                         inputs = (a,)
-                    step = (_running_step(R, B, a, o, negate=negate) if hi is None
-                            else _window_step(R, B, a, o, hi - lo + 1, negate=negate))
-                pads = ((-INF, False),) if negate else ((INF, True),)
+                    step = (_running_step(R, B, a, o, negate=negate, compare=fused) if hi is None
+                            else _window_step(R, B, a, o, hi - lo + 1, negate=negate, compare=fused))
             case Until():
                 step = _until_step(op, R, B, inputs[0], inputs[1], o, self._slot)
                 pads = ((INF, True), (-INF, False))

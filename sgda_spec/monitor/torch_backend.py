@@ -90,15 +90,9 @@ class _Lattice:
             return torch.cummin(x, 1).values if minimum else torch.cummax(x, 1).values
         if minimum:
             return -self.scan(-x, False)
-        # tau * logcumsumexp(x / tau). Infinite entries are taken apart: +inf absorbs what follows,
-        # -inf adds nothing. They get a finite stand-in so far below every finite value that its
-        # weight is exactly 0, which keeps the backward pass free of inf - inf.
-        tau = self.temperature
-        finite = torch.isfinite(x)
-        with torch.no_grad():
-            floor = torch.where(finite, x, _INF).amin(1, keepdim=True)
-            floor = torch.where(torch.isfinite(floor), floor, 0.0) - 1e3 * tau
-        soft = tau * torch.logcumsumexp(torch.where(finite, x, floor) / tau, 1)
+        # tau * logcumsumexp(x / tau), over the finite entries (see _stand_in).
+        finite, z = _stand_in(x, self.temperature)
+        soft = self.temperature * torch.logcumsumexp(z, 1)
         soft = torch.where(finite.cumsum(1) > 0, soft, -_INF)
         return torch.where(torch.isposinf(x).cumsum(1) > 0, _INF, soft)
 
@@ -109,9 +103,43 @@ class _Lattice:
             sums = torch.nn.functional.pad(counted.cumsum(1), (1, 0))
             hits = sums[:, width:] - sums[:, : sums.shape[1] - width]
             return hits == 0 if minimum else hits > 0
-        reduce = self.min if minimum else self.max
-        (out,) = _sliding((x,), width, lambda a, b: (reduce(a[0], b[0]),))
-        return out
+        if self.temperature is None:
+            reduce = self.min if minimum else self.max
+            (out,) = _sliding((x,), width, lambda a, b: (reduce(a[0], b[0]),))
+            return out
+        if minimum:
+            return -self.slide(-x, width, False)
+        # van Herk/Gil-Werman with log-sum-exp: in blocks of ``width``, the window from offset o of a
+        # block is the block's suffix from o and the next block's prefix up to o - 1.
+        count = x.shape[1] - width + 1
+        blocks = -(-x.shape[1] // width)
+        finite, z = _stand_in(x, self.temperature)
+        z = torch.nn.functional.pad(z, (0, blocks * width - x.shape[1]), value=0.0)
+        z = z.reshape(z.shape[0], blocks, width)
+        prefix = torch.logcumsumexp(z, 2).flatten(1)
+        suffix = torch.logcumsumexp(z.flip(2), 2).flip(2).flatten(1)
+        ahead = prefix[:, width - 1: width - 1 + count]
+        starts = (torch.arange(count, device=x.device) % width == 0)[None, :]
+        soft = torch.where(starts, suffix[:, :count], torch.logaddexp(suffix[:, :count], ahead))
+        soft = self.temperature * soft
+        soft = torch.where(_VERDICT.slide(finite, width, False), soft, -_INF)
+        return torch.where(_VERDICT.slide(torch.isposinf(x), width, False), _INF, soft)
+
+
+def _stand_in(x: Tensor, temperature: float) -> tuple[Tensor, Tensor]:
+    """Which entries are finite, and ``x / tau`` with every infinite entry replaced by a finite
+    stand-in so far below the row's finite values that its weight in a log-sum-exp is exactly 0.
+    Infinities are handled apart (+inf absorbs, -inf adds nothing); the stand-ins keep the backward
+    pass free of inf - inf."""
+    finite = torch.isfinite(x)
+    with torch.no_grad():
+        if x.shape[1]:
+            floor = torch.where(finite, x, _INF).amin(1, keepdim=True)
+            floor = torch.where(torch.isfinite(floor), floor, 0.0)
+        else:
+            floor = x.new_zeros(x.shape[0], 1)
+        floor = floor - 1e3 * temperature
+    return finite, torch.where(finite, x, floor) / temperature
 
 
 def _soft_lattice(temperature: float) -> _Lattice:

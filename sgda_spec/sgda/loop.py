@@ -601,6 +601,9 @@ def job_evaluate(ctx: _Context, seed: int, learner: str) -> dict[str, Any]:
 # Planning: which jobs are done, which can start
 
 
+_ARM_COST = ("sgda", "single-spec", "ind-props", "uniform")
+
+
 @dataclass(frozen=True)
 class Job:
     key: str
@@ -668,10 +671,12 @@ class Planner:
             if f"initial:{seed}" not in self.done:
                 jobs.append(Job(f"initial:{seed}", (0, s), job_initial, (self.ctx, seed)))
                 continue
-            for j, method in enumerate(config.methods):
+            for method in config.methods:
                 key = f"arm:{seed}:{method}"
                 if key not in self.done:
-                    jobs.append(Job(key, (1, s * len(config.methods) + j), job_arm, (self.ctx, seed, method)))
+                    # Longest first: the Bayesian-optimisation arms, then the cross-entropy one, then uniform.
+                    order = _ARM_COST.index(method) * len(config.seeds) + s
+                    jobs.append(Job(key, (1, order), job_arm, (self.ctx, seed, method)))
             if not self.test_done:
                 continue
             for j, learner in enumerate((INITIAL, *config.methods)):

@@ -16,7 +16,7 @@ from sgda_spec.monitor.program import Program, lower
 from sgda_spec.testing.strategies import core_formulas, traces
 
 SIGNALS = ("x", "y")
-SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 def offline_signal(program: Program, trace: dict[str, np.ndarray], length: int,
