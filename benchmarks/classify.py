@@ -6,7 +6,8 @@ every property's verdict at t = 0. Ours is one call, ``sgda_spec.load_spec(...).
 on the list of episode mappings as a user has them (and, for reference, on padded ``(N, T)`` columns);
 rtamt evaluates each property's formula (our canonical text in rtamt's dialect, parsed once) on each
 episode and reads the robustness at t = 0, whose sign is its verdict. The run checks that both give
-the same robustness (to 1e-9) and the same verdicts. Prints a table and writes
+the same robustness (to 1e-9) and the same verdicts. Times are the least of several runs (the figure
+a shared machine perturbs least). Prints a table and writes
 ``benchmarks/results/classify.json``.
 
     python benchmarks/classify.py            # rtamt timed on all 1,000 episodes
@@ -22,7 +23,6 @@ import json
 import logging
 import os
 import platform
-import statistics
 import sys
 import time
 import warnings
@@ -66,7 +66,7 @@ def episodes(rng: np.random.Generator) -> list[dict[str, np.ndarray]]:
     return out
 
 
-def median_seconds(call: Callable[[], object], *, budget: float, max_runs: int = 50) -> float:
+def least_seconds(call: Callable[[], object], *, budget: float, max_runs: int = 50) -> float:
     times: list[float] = []
     spent = 0.0
     while len(times) < max_runs:
@@ -77,7 +77,8 @@ def median_seconds(call: Callable[[], object], *, budget: float, max_runs: int =
         spent += elapsed
         if spent > budget and len(times) >= 3:
             break
-    return statistics.median(times)
+    # The least time: what a shared machine perturbs least (as timeit advises).
+    return min(times)
 
 
 @dataclass
@@ -129,8 +130,8 @@ def main(argv: list[str] | None = None) -> int:
     columns["lengths"] = np.full(EPISODES, SAMPLES)
     budget = 1.0 if args.quick else 3.0
 
-    ours_list_s = median_seconds(lambda: spec.evaluate(data), budget=budget)
-    ours_columns_s = median_seconds(lambda: spec.evaluate(columns), budget=budget)
+    ours_list_s = least_seconds(lambda: spec.evaluate(data), budget=budget)
+    ours_columns_s = least_seconds(lambda: spec.evaluate(columns), budget=budget)
     evaluation = spec.evaluate(data)
     if not np.array_equal(spec.evaluate(columns).satisfied, evaluation.satisfied):
         raise SystemExit("the list and the columns of the same episodes classify differently")
@@ -145,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
         robustness[:] = [rtamt_classify(specs, inputs)]
 
     runs = 3 if timed == EPISODES else 5
-    rtamt_s = median_seconds(run_rtamt, budget=budget, max_runs=runs) * EPISODES / timed
+    rtamt_s = least_seconds(run_rtamt, budget=budget, max_runs=runs) * EPISODES / timed
     reference = robustness[0]
     ours = evaluation.robustness[:timed]
     difference = float(np.max(np.abs(reference - ours)))

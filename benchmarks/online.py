@@ -1,10 +1,11 @@
 """Online monitors: time per update, ours against rtamt 0.4.10's online monitor, in one process.
 
 For formulas (b), (c) and (d) of benchmarks/monitors.py, each monitor takes the same stream one
-sample at a time (rtamt's future formulas pastified, as it requires). Rounds alternate between the
-two monitors, in short chunks on long-lived monitors, so that a busy machine slows both alike; the
-table gives the median time per update over the rounds, after a warm-up of 200 updates, and the
-median over rounds of the ratio of the two. Every run also checks that our online output (updates and
+sample at a time (rtamt's future formulas pastified, as it requires), in rounds of one short chunk
+each on long-lived monitors, after a warm-up of 200 updates; which goes first alternates. The table
+gives the least time per update over the rounds, the figure a busy machine perturbs least (as
+``timeit`` advises), and their ratio; the JSON file also has the medians and the median over rounds
+of the two chunks' ratio. Every run also checks that our online output (updates and
 ``finish()``) equals our offline signal exactly; rtamt's online monitor is not an oracle (it
 disagrees with its own offline result on (b)). A plain Python monotonic deque computing (d) is timed
 as a floor: the least any Python monitor can cost per update. Prints a table and writes
@@ -62,6 +63,9 @@ class Row:
     ratio: float
     target: float
     passed: bool
+    rtamt_median_us: float
+    ours_median_us: float
+    median_round_ratio: float
     ours_updates: int
     rtamt_updates: int
     rounds: int
@@ -184,32 +188,37 @@ def main(argv: list[str] | None = None) -> int:
         ours, theirs = Ours(key, x, y), Rtamt(key, x, y)
         ours_times: list[float] = []
         rtamt_times: list[float] = []
-        for _ in range(rounds):
-            ours_times.append(ours.run(ours_chunk))
-            rtamt_times.append(theirs.run(rtamt_chunk))
-        ours_us = statistics.median(ours_times) * 1e6
-        rtamt_us = statistics.median(rtamt_times) * 1e6
-        ratio = statistics.median(r / o for r, o in zip(rtamt_times, ours_times, strict=True))
+        for k in range(rounds):
+            if k % 2:
+                rtamt_times.append(theirs.run(rtamt_chunk))
+                ours_times.append(ours.run(ours_chunk))
+            else:
+                ours_times.append(ours.run(ours_chunk))
+                rtamt_times.append(theirs.run(rtamt_chunk))
+        ours_us, rtamt_us = min(ours_times) * 1e6, min(rtamt_times) * 1e6
+        ratio = rtamt_us / ours_us
         ok = exact(key, x_array[:2_000], y_array[:2_000])
         delay = OnlineMonitor(lower([FORMULAS[key][1]])).delay
         row = Row(key, FORMULAS[key][0], delay, rtamt_us, ours_us, ratio, TARGET, ratio >= TARGET and ok,
+                  statistics.median(rtamt_times) * 1e6, statistics.median(ours_times) * 1e6,
+                  statistics.median(r / o for r, o in zip(rtamt_times, ours_times, strict=True)),
                   rounds * ours_chunk, rounds * rtamt_chunk, rounds, ok)
         rows.append(row)
         print(f"({key})      {row.delay!s:>6}{rtamt_us:>11.1f}{ours_us:>10.2f}{ratio:>8.1f}x{TARGET:>7.0f}x  "
               f"{'yes' if row.passed else 'NO ':<4}  {'yes' if ok else 'NO'}", flush=True)
 
-    floor_us = statistics.median(deque_round(x, ours_chunk) for _ in range(rounds)) * 1e6
+    floor_us = min(deque_round(x, ours_chunk) for _ in range(rounds)) * 1e6
     print(f"python deque, (d) alone: {floor_us:.2f} us per update (the floor for a Python monitor)")
     spec = sgda_spec.load_spec(Path(__file__).resolve().parents[1] / "specs" / "intersection.spec")
     columns = {"gap": rng.uniform(0.1, 5, total).tolist(), "speed": rng.uniform(0.1, 3, total).tolist(),
                "brake": rng.uniform(0, 0.3, total).tolist()}
-    partition_us = statistics.median(partition_round(spec, columns, ours_chunk) for _ in range(rounds)) * 1e6
+    partition_us = min(partition_round(spec, columns, ours_chunk) for _ in range(rounds)) * 1e6
     print(f"partition monitor, specs/intersection.spec (3 properties, verdicts every update): "
           f"{partition_us:.2f} us per update")
 
     args.output.parent.mkdir(parents=True, exist_ok=True)
     report = {
-        "benchmark": "online monitors vs rtamt 0.4.10 online (median over rounds of time per update)",
+        "benchmark": "online monitors vs rtamt 0.4.10 online (least time per update over rounds)",
         "command": " ".join(["python", "benchmarks/online.py", *(sys.argv[1:] if argv is None else argv)]),
         "quick": args.quick,
         "seed": args.seed,

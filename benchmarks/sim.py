@@ -44,14 +44,14 @@ def _conditions(n: int, seed: int) -> tuple[list[sim.Conditions], list[int]]:
     return conditions, rng.integers(0, 2**31 - 1, size=n).tolist()
 
 
-def _expert_steps(task: tuple[str, int, int]) -> tuple[int, float]:
-    """(steps, seconds) for `n` expert episodes from conditions seeded by `seed`."""
+def _expert_steps(task: tuple[str, int, int]) -> tuple[int, float, float]:
+    """(steps, wall seconds, CPU seconds) for `n` expert episodes from conditions seeded by `seed`."""
     expert, n, seed = task
     conditions, seeds = _conditions(n, seed)
     driver = sim.make_expert(expert)
-    start = time.perf_counter()
+    wall, cpu = time.perf_counter(), time.process_time()
     steps = sum(sim.rollout(driver, c, seed=s).steps for c, s in zip(conditions, seeds, strict=True))
-    return steps, time.perf_counter() - start
+    return steps, time.perf_counter() - wall, time.process_time() - cpu
 
 
 def _anchor() -> float:
@@ -84,41 +84,44 @@ class _MLP:
         return np.stack([np.maximum(pedal, 0.0), np.maximum(-pedal, 0.0), 0.1 * np.tanh(z[:, 2])], axis=1)
 
 
-def _batch_steps(batch: int, seed: int) -> tuple[int, float]:
+def _batch_steps(batch: int, seed: int) -> tuple[int, float, float]:
+    # The autopilot steers (the paper's setup for turns): a random policy left to steer drives off
+    # the road within a few dozen steps, a learner's episodes last hundreds.
     conditions, seeds = _conditions(batch, seed)
     policy = _MLP(np.random.default_rng(seed))
-    start = time.perf_counter()
-    episodes = sim.rollout_batch(policy, conditions, seeds=seeds)
-    return sum(e.steps for e in episodes), time.perf_counter() - start
+    wall, cpu = time.perf_counter(), time.process_time()
+    episodes = sim.rollout_batch(policy, conditions, seeds=seeds, steer_expert="autopilot")
+    return sum(e.steps for e in episodes), time.perf_counter() - wall, time.process_time() - cpu
 
 
-def _best(runs: list[tuple[int, float]]) -> float:
-    return max(steps / seconds for steps, seconds in runs)
+def _rates(runs: list[tuple[int, float, float]]) -> tuple[float, float]:
+    """The best wall-clock and the best CPU-time rate (steps/s) over repeated runs."""
+    return max(steps / wall for steps, wall, _ in runs), max(steps / cpu for steps, _, cpu in runs)
 
 
 def speed(repeats: int, episodes: int) -> dict[str, float]:
     anchor = min(_anchor() for _ in range(3))
     _expert_steps(("autopilot", 4, 99))  # warm up imports and caches
-    one = _best([_expert_steps(("autopilot", episodes, r)) for r in range(repeats)])
+    one, one_cpu = _rates([_expert_steps(("autopilot", episodes, r)) for r in range(repeats)])
     with process_pool(2) as pool:
-        list(pool.map(_expert_steps, [("autopilot", 2, 99)] * 2))  # start both workers
+        list(pool.map(_expert_steps, [("autopilot", 4, 99)] * 2))  # start and warm up both workers
         two_runs = []
         for r in range(repeats):
+            # Each worker runs the single process's episodes: twice the work, the same mix.
             start = time.perf_counter()
-            parts = list(
-                pool.map(
-                    _expert_steps, [("autopilot", episodes, 1000 + r), ("autopilot", episodes, 2000 + r)]
-                )
-            )
-            two_runs.append((sum(steps for steps, _ in parts), time.perf_counter() - start))
-    two = _best(two_runs)
-    batch = _best([_batch_steps(64, 3000 + r) for r in range(repeats)])
+            parts = list(pool.map(_expert_steps, [("autopilot", episodes, r)] * 2))
+            wall = time.perf_counter() - start
+            two_runs.append((sum(p[0] for p in parts), wall, max(p[2] for p in parts)))
+    two, _ = _rates(two_runs)
+    batch, batch_cpu = _rates([_batch_steps(64, 3000 + r) for r in range(repeats)])
     return {
         "anchor_loop_seconds": anchor,
         "autopilot_steps_per_s_1_process": one,
+        "autopilot_steps_per_cpu_s_1_process": one_cpu,
         "autopilot_steps_per_s_2_processes": two,
         "scaling_2_processes": two / one,
         "mlp_lockstep_steps_per_s": batch,
+        "mlp_lockstep_steps_per_cpu_s": batch_cpu,
     }
 
 
@@ -148,15 +151,56 @@ def coverage(episodes: int, seed: int, jobs: int) -> dict[str, list[int]]:
 
 
 def _describe_cell(index: int) -> str:
-    names = ("collision-free", "no halt", "no hard brake")
-    return ", ".join(n if index >> i & 1 else f"NOT {n}" for i, n in enumerate(names))
+    names = ("avoid_collisions", "do_not_halt", "do_not_abruptly_brake")
+    return " & ".join(n if index >> i & 1 else f"!{n}" for i, n in enumerate(names))
+
+
+def _print_speed(figures: dict[str, float], load: float, checks: dict[str, bool]) -> None:
+    print(
+        f"load average before the run: {load:.2f} (other processes compete for the 2 cores when above ~0.3)"
+    )
+    print(f"anchor: a pure-Python loop took {1e3 * figures['anchor_loop_seconds']:.0f} ms (25 ms when quiet)")
+    print(f"{'':26} {'steps/s':>9} {'per CPU-s':>10} {'target':>15}")
+    rows = [
+        (
+            "autopilot, 1 process",
+            figures["autopilot_steps_per_s_1_process"],
+            f"{figures['autopilot_steps_per_cpu_s_1_process']:.0f}",
+            f">= {TARGET_STEPS_PER_CORE:.0f}",
+            checks["autopilot 1 process"],
+        ),
+        (
+            "autopilot, 2 processes",
+            figures["autopilot_steps_per_s_2_processes"],
+            "",
+            f"x{figures['scaling_2_processes']:.2f} >= {TARGET_SCALING}",
+            checks["autopilot 2 processes"],
+        ),
+        (
+            "3x256 MLP lock-step, B=64",
+            figures["mlp_lockstep_steps_per_s"],
+            f"{figures['mlp_lockstep_steps_per_cpu_s']:.0f}",
+            f">= {TARGET_STEPS_PER_CORE:.0f}",
+            checks["MLP lock-step"],
+        ),
+    ]
+    for label, value, cpu, target, ok in rows:
+        print(f"{label:26} {value:9.0f} {cpu:>10} {target:>15}  {'ok' if ok else 'MISSED'}")
+
+
+def _print_coverage(counts: dict[str, list[int]], episodes: int, seed: int) -> None:
+    print(f"cells of {SPEC.relative_to(ROOT)}, {episodes} uniform-prior episodes per expert (seed {seed})")
+    print(f"{'cell':>4}  {'':<52}" + "".join(f"{e:>11}" for e in counts))
+    for index in range(8):
+        print(f"{index:>4}  {_describe_cell(index):<52}" + "".join(f"{counts[e][index]:>11}" for e in counts))
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--repeats", type=int, default=5, help="repeats per speed figure (best is kept)")
+    parser.add_argument("--speed", action=argparse.BooleanOptionalAction, default=True, help="measure speed")
+    parser.add_argument("--repeats", type=int, default=5, help="repeats per speed figure (the best is kept)")
     parser.add_argument("--episodes", type=int, default=40, help="episodes per speed repeat")
     parser.add_argument(
         "--coverage", type=int, default=2000, help="episodes per expert for coverage (0: skip)"
@@ -171,46 +215,23 @@ def main(argv: list[str] | None = None) -> int:
         "cpus": os.cpu_count(),
         "targets": {"steps_per_s_per_core": TARGET_STEPS_PER_CORE, "scaling_2_processes": TARGET_SCALING},
     }
-    figures = speed(args.repeats, args.episodes)
-    results["speed"] = figures
-    checks = {
-        "autopilot 1 process": figures["autopilot_steps_per_s_1_process"] >= TARGET_STEPS_PER_CORE,
-        "autopilot 2 processes": figures["scaling_2_processes"] >= TARGET_SCALING,
-        "MLP lock-step": figures["mlp_lockstep_steps_per_s"] >= TARGET_STEPS_PER_CORE,
-    }
-    anchor = figures["anchor_loop_seconds"]
-    print(f"anchor: pure-Python loop {1e3 * anchor:.1f} ms (about 25 ms when this machine is quiet)")
-    print(f"{'':28} {'steps/s':>10} {'target':>16} {'steps/anchor':>13}")
-    rows = [
-        (
-            "autopilot, 1 process",
-            figures["autopilot_steps_per_s_1_process"],
-            f">= {TARGET_STEPS_PER_CORE:.0f}",
-        ),
-        (
-            "autopilot, 2 processes",
-            figures["autopilot_steps_per_s_2_processes"],
-            f"x{figures['scaling_2_processes']:.2f} >= {TARGET_SCALING}",
-        ),
-        ("3x256 MLP, lock-step 64", figures["mlp_lockstep_steps_per_s"], f">= {TARGET_STEPS_PER_CORE:.0f}"),
-    ]
-    for (label, value, target), ok in zip(rows, checks.values(), strict=True):
-        print(f"{label:28} {value:10.0f} {target:>16} {value * anchor:13.0f}  {'ok' if ok else 'MISSED'}")
-
+    checks: dict[str, bool] = {}
+    if args.speed:
+        load = os.getloadavg()[0]
+        figures = speed(args.repeats, args.episodes)
+        results["load_average_before"] = load
+        results["speed"] = figures
+        checks["autopilot 1 process"] = figures["autopilot_steps_per_s_1_process"] >= TARGET_STEPS_PER_CORE
+        checks["autopilot 2 processes"] = figures["scaling_2_processes"] >= TARGET_SCALING
+        checks["MLP lock-step"] = figures["mlp_lockstep_steps_per_s"] >= TARGET_STEPS_PER_CORE
+        _print_speed(figures, load, checks)
     if args.coverage > 0:
         counts = coverage(args.coverage, args.seed, args.jobs)
         results["coverage"] = {"episodes": args.coverage, "seed": args.seed, "cells": counts}
-        print(
-            f"\ncells of {SPEC.relative_to(ROOT)}, {args.coverage} uniform-prior episodes (seed {args.seed})"
-        )
-        print(f"{'cell':>4}  {'properties that hold':<52}" + "".join(f"{e:>11}" for e in counts))
-        for index in range(8):
-            print(
-                f"{index:>4}  {_describe_cell(index):<52}"
-                + "".join(f"{counts[e][index]:>11}" for e in counts)
-            )
         for expert, row in counts.items():
             checks[f"{expert} covers all 8 cells"] = min(row) > 0
+        print()
+        _print_coverage(counts, args.coverage, args.seed)
 
     results["checks"] = checks
     out = ROOT / "benchmarks" / "results" / "sim.json"

@@ -4,7 +4,7 @@ For formulas (a)-(e) of benchmarks/monitors.py on a batch of 1,000 traces x 500 
 trace of 10,000), it times the full robustness and verdict signals: numpy (``offline.run``, float64),
 torch exact in float64 and float32, torch smooth (temperature 0.1) in float32, and the smooth
 forward plus backward pass (the gradient of the summed time-0 robustness with respect to both
-signals), which is what a falsifier or a training loss pays per step. Medians over runs; the ratio
+signals), which is what a falsifier or a training loss pays per step. The least time over runs; the ratio
 is numpy's time over torch's (above 1: torch is faster). Each case also checks that exact float64
 agrees with numpy to 1e-12. ``--threads`` sets ``torch.set_num_threads`` (default 1: numpy's ufuncs
 use one thread too). Prints a table and writes ``benchmarks/results/torch_backend.json``.
@@ -20,7 +20,6 @@ import argparse
 import json
 import os
 import platform
-import statistics
 import sys
 import time
 from collections.abc import Callable
@@ -44,7 +43,7 @@ from sgda_spec.monitor.program import lower
 RESULTS = Path(__file__).resolve().parent / "results" / "torch_backend.json"
 
 
-def median_seconds(call: Callable[[], object], *, budget: float, max_runs: int = 50) -> float:
+def least_seconds(call: Callable[[], object], *, budget: float, max_runs: int = 50) -> float:
     times: list[float] = []
     spent = 0.0
     while len(times) < max_runs:
@@ -55,7 +54,8 @@ def median_seconds(call: Callable[[], object], *, budget: float, max_runs: int =
         spent += elapsed
         if spent > budget and len(times) >= 3:
             break
-    return statistics.median(times)
+    # The least time: what a shared machine perturbs least (as timeit advises).
+    return min(times)
 
 
 @dataclass
@@ -83,18 +83,18 @@ def bench(key: str, x: np.ndarray, y: np.ndarray, *, budget: float) -> Row:
     t32 = {k: v.to(torch.float32) for k, v in t64.items()}
     lengths_t = torch.as_tensor(lengths)
 
-    numpy_s = median_seconds(lambda: offline.run(program, numpy_signals, lengths), budget=budget)
+    numpy_s = least_seconds(lambda: offline.run(program, numpy_signals, lengths), budget=budget)
     with torch.no_grad():
-        torch64_s = median_seconds(lambda: tb.run(program, t64, lengths_t), budget=budget)
-        torch32_s = median_seconds(lambda: tb.run(program, t32, lengths_t), budget=budget)
-        smooth_s = median_seconds(lambda: tb.run(program, t32, lengths_t, temperature=0.1), budget=budget)
+        torch64_s = least_seconds(lambda: tb.run(program, t64, lengths_t), budget=budget)
+        torch32_s = least_seconds(lambda: tb.run(program, t32, lengths_t), budget=budget)
+        smooth_s = least_seconds(lambda: tb.run(program, t32, lengths_t, temperature=0.1), budget=budget)
 
     def forward_backward() -> None:
         leaves = {k: v.clone().requires_grad_(True) for k, v in t32.items()}
         rob = tb.run(program, leaves, lengths_t, temperature=0.1).robustness[0]
         rob[:, 0].sum().backward()
 
-    backward_s = median_seconds(forward_backward, budget=budget)
+    backward_s = least_seconds(forward_backward, budget=budget)
 
     expected = offline.run(program, numpy_signals, lengths).robustness[0]
     got = tb.run(program, t64, lengths_t).robustness[0].numpy()
@@ -136,11 +136,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"({key})    {shape:>13}{row.numpy_ms:>10.2f}{row.torch64_ms:>9.2f}{row.torch32_ms:>9.2f}"
                   f"{row.smooth32_ms:>9.2f}{row.smooth32_backward_ms:>10.2f}"
                   f"{row.ratio64:>19.2f}{row.ratio32:>6.2f}{row.ratio_smooth32:>8.2f}", flush=True)
-    print("times in ms (median); ratios above 1: torch faster than numpy")
+    print("times in ms (least of the runs); ratios above 1: torch faster than numpy")
 
     args.output.parent.mkdir(parents=True, exist_ok=True)
     report = {
-        "benchmark": "torch back end on the CPU vs the numpy back end (median wall time, full signals)",
+        "benchmark": "torch back end (CPU) vs the numpy back end (least wall time of the runs, full signals)",
         "command": " ".join(["python", "benchmarks/torch_backend.py",
                              *(sys.argv[1:] if argv is None else argv)]),
         "quick": args.quick,

@@ -1,6 +1,18 @@
 """The paper's four-way intersection in pymunk: conditions, two expert drivers, a Gymnasium
-environment, rollouts (one at a time or lock-step batches) and their episode files."""
+environment, rollouts (one at a time or lock-step batches) and their episode files.
 
+    import sim
+    c = sim.Conditions.from_mapping(sim.CONDITION_SPACE.sample(rng, 1)[0])
+    expert = sim.rollout(sim.make_expert("autopilot"), c, seed=0, action_noise=0.1)  # BC data
+    learner = sim.rollout_batch(policy, [c], seeds=[0])  # policy: (B, OBS_DIM) -> (B, 3), float64
+    sim.dataset.write_dataset("runs/demo", [expert, *learner])
+    sim.render.plot_episodes([expert], "demo.png")
+
+Episode files are what `sgda-spec check` reads; `sgda-spec simulate` and `sgda-spec render` are the
+command-line side (sim.cli).
+"""
+
+from sim import dataset, render
 from sim.conditions import CONDITION_SPACE, Conditions
 from sim.env import IntersectionEnv
 from sim.experts import EXPERT_NAMES, Expert, make_expert
@@ -20,7 +32,9 @@ __all__ = [
     "Episode",
     "Expert",
     "IntersectionEnv",
+    "dataset",
     "make_expert",
+    "render",
     "rollout",
     "rollout_batch",
 ]

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sim import render
 from sim.conditions import CONDITION_SPACE, Conditions
 from sim.dataset import EpisodeFileError, episode_files, episode_name, read_episode, write_episode
 from sim.experts import EXPERT_NAMES, make_expert
@@ -146,8 +147,6 @@ def configure_render(parser: argparse.ArgumentParser) -> Run:
 
 
 def _run_render(args: argparse.Namespace) -> int:
-    from sim import render  # pillow is needed only here
-
     try:
         episodes = _read_episodes(args.episodes)
         if args.gif and len(episodes) != 1:

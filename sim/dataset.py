@@ -68,7 +68,10 @@ def read_episode(path: str | os.PathLike[str]) -> Episode:
         except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
             raise EpisodeFileError(f"{source}: cannot read an episode file ({error})") from None
     try:
-        conditions = Conditions.from_mapping(json.loads(str(contents["conditions"])))
+        values = json.loads(str(contents["conditions"]))
+        if not isinstance(values, dict):
+            raise TypeError(f"expected a JSON object, got {type(values).__name__}")
+        conditions = Conditions.from_mapping(values)
     except (json.JSONDecodeError, InvalidConditions, TypeError) as error:
         raise EpisodeFileError(f"{source}: bad conditions ({error})") from None
     signals = {

@@ -13,7 +13,8 @@ import gymnasium as gym
 import numpy as np
 
 from sim.conditions import CONDITION_SPACE, Conditions
-from sim.world import MAX_STEPS, OBS_DIM, OBSERVATION_HIGH, OBSERVATION_LOW, World
+from sim.render import draw_frame
+from sim.world import MAX_STEPS, OBS_DIM, OBSERVATION_BOUNDS, World
 
 COLLISION_PENALTY = 50.0
 """Reward: metres of progress along the ego's path each step, minus this on a collision or leaving
@@ -40,9 +41,8 @@ class IntersectionEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"max_steps must be at least 1, got {max_steps}")
         self.render_mode = render_mode
         self.max_steps = max_steps
-        self.observation_space = gym.spaces.Box(
-            low=np.array(OBSERVATION_LOW), high=np.array(OBSERVATION_HIGH), dtype=np.float64
-        )
+        bounds = np.array(list(OBSERVATION_BOUNDS.values()))
+        self.observation_space = gym.spaces.Box(low=bounds[:, 0], high=bounds[:, 1], dtype=np.float64)
         self.action_space = gym.spaces.Box(
             low=np.array([0.0, 0.0, -1.0]), high=np.array([1.0, 1.0, 1.0]), dtype=np.float64
         )
@@ -100,8 +100,6 @@ class IntersectionEnv(gym.Env[np.ndarray, np.ndarray]):
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
-        from sim.render import draw_frame  # pillow is needed only for pictures
-
         return np.asarray(draw_frame(self.world, self._trail))
 
     def _over(self) -> bool:
@@ -123,7 +121,5 @@ class IntersectionEnv(gym.Env[np.ndarray, np.ndarray]):
             "time": world.time,
             "gap": world.gap,
             "ado_visible": world.visible,
-            "outcome": world.outcome
-            if world.outcome is not None
-            else ("timeout" if world.step_index >= self.max_steps - 1 else None),
+            "outcome": "timeout" if world.outcome is None and self._over() else world.outcome,
         }

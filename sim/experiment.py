@@ -90,6 +90,17 @@ def _trajectory(episode: sim.Episode) -> Trajectory:
     )
 
 
+def simulator_fingerprint() -> str:
+    """A hash of the simulator's source (this wiring module excluded): a run directory records it, so a
+    run is never resumed on a simulator that has changed since it started."""
+    digest = hashlib.sha256()
+    package = Path(__file__).resolve().parent
+    for path in sorted(package.glob("*.py")):
+        if path.name != Path(__file__).name:
+            digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
 def _environment(expert: str, maneuver: str, noise: float, learn_steering: bool) -> IntersectionEnvironment:
     return IntersectionEnvironment(
         expert=expert, maneuver=maneuver, noise=noise, learn_steering=learn_steering
@@ -141,6 +152,7 @@ def intersection_problem(
         specification=functools.partial(_specification, str(path), fixed),
         description={
             "environment": "sim.intersection",
+            "simulator_sha256": simulator_fingerprint(),
             "expert": expert,
             "maneuver": maneuver,
             "learner_steers": steering,

@@ -1,21 +1,24 @@
 """Two deterministic expert drivers: one rule-based driver with two personalities.
 
 Both follow their lane with pure pursuit and track a speed profile (cruise, slow for the turn). Once
-the ado has been in sight for the driver's reaction time, they predict it straight ahead at constant
-speed, find where that line crosses their own path, and compare the times at which each car would
-occupy the crossing. If the windows come within the driver's margin, they yield: stop before the
-crossing, wait until it has been clear for a while, drive on.
+they have noticed the ado for their reaction time, they predict it straight ahead at constant speed,
+find where that line crosses their own path, and compare the times at which each car would occupy
+the crossing. If the windows come within the driver's margin, they yield: stop before the crossing,
+wait until it has been clear for a while, drive on.
 
-- The autopilot reacts at once, brakes in proportion to the deceleration a stop needs, and when a stop
-  before the crossing is no longer possible, commits and drives through. It collides when the ado
-  appears late from behind a building, rushes, or turns where it was predicted to go straight.
-- The student is hesitant: it creeps up to the junction, reacts late, brakes hard whenever it brakes
-  for the ado (even when a stop is impossible, so it stalls in the crossing), and waits long before it
-  drives on.
+- The autopilot notices the ado whenever it is in line of sight and reacts at once, brakes in
+  proportion to the deceleration a stop needs, and when a stop before the crossing is no longer
+  possible, commits and drives through; an emergency brake fires when the ado is about to hit it. It
+  collides when the ado appears late from behind a building, rushes, or turns where it was predicted
+  to go straight (an oncoming left-turner cuts through where it waits to turn left).
+- The student is hesitant: it creeps up to the junction, looks only ahead (it does not notice cars
+  coming from the side until they are in front of it), reacts late, brakes hard whenever a stop needs
+  more than a gentle deceleration (even when a stop is impossible, so it stalls in the crossing),
+  comes to a full stop when it yields gently, and waits long before it drives on.
 
-The experts see the true state of the world (only the ado's visibility limits them); the learner sees
-the noisy observation. Neither draws random numbers, so an expert's trajectory depends only on the
-conditions (and on the action noise injected while recording, which is seeded).
+The experts see the true state of the world, limited by line of sight (and the student's field of
+view); the learner sees the noisy observation. Neither draws random numbers, so an expert's trajectory
+depends only on the conditions (and on the action noise injected while recording, which is seeded).
 """
 
 from __future__ import annotations
@@ -24,7 +27,14 @@ import math
 from dataclasses import dataclass
 
 from sim import geometry
-from sim.world import DRAG, MAX_BRAKE_DECEL, MAX_STEER_ANGLE, MAX_THROTTLE_ACCEL, TOP_SPEED, World
+from sim.world import (
+    DRAG,
+    MAX_BRAKE_DECEL,
+    MAX_STEER_ANGLE,
+    MAX_THROTTLE_ACCEL,
+    TOP_SPEED,
+    World,
+)
 
 Action = tuple[float, float, float]
 
@@ -128,32 +138,25 @@ class Expert:
         self._horizon = int(_HORIZON / _SAMPLE_SPACING)
         self._turn: tuple[float, float, float] | None = None
         self._approach_s = 0.0
-        self._seen_since: float | None = None
-        self._yielding = False
-        self._clear_since = 0.0
-        self._stopped_since: float | None = None
-        self._startled = False
+        self._forget()
 
     def __repr__(self) -> str:
         return f"make_expert({self.name!r})"
 
+    def _forget(self) -> None:
+        self._seen_since: float | None = None
+        self._yielding = False
+        self._clear_since: float | None = None
+        self._stopped_since: float | None = None
+        self._startled = False
+
     def reset(self, world: World) -> None:
-        p = self.personality
         xs, ys, self._headings = world.path.sample(_SAMPLE_SPACING)
         self._points = list(zip(xs, ys, strict=True))
-        self._turn = None
-        for index, segment in enumerate(world.path.segments):
-            if isinstance(segment, geometry.Arc):
-                start = world.path.segment_start(index)
-                v_turn = math.sqrt(p.turn_lateral_accel * segment.radius)
-                self._turn = (start, start + segment.length, v_turn)
+        self._turn = geometry.turn_window(world.path, self.personality.turn_lateral_accel)
         # Where the front bumper would touch the box (the straight approach's stop line).
         self._approach_s = world.conditions.ego_distance - geometry.CAR_LENGTH / 2 - _STOP_BUFFER
-        self._seen_since = None
-        self._yielding = False
-        self._clear_since = 0.0
-        self._stopped_since = None
-        self._startled = False
+        self._forget()
 
     def act(self, world: World) -> Action:
         """The clean action (throttle, brake, steer) for the world's current state."""

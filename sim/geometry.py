@@ -103,6 +103,13 @@ class Path:
     def segment_start(self, index: int) -> float:
         return self._starts[index]
 
+    def turn(self) -> tuple[float, float, float] | None:
+        """(start, end, radius) of the path's arc, or None for a straight path."""
+        for segment, start, end in zip(self.segments, self._starts, self._ends, strict=True):
+            if isinstance(segment, Arc):
+                return start, end, segment.radius
+        return None
+
     def point(self, s: float) -> tuple[float, float, float]:
         """(x, y, heading) at arc length s; beyond either end the end segment is extended."""
         segments = self.segments
@@ -190,6 +197,16 @@ def lane_path(side: str, maneuver: str, distance: float, exit_length: float) -> 
     """The path from `distance` metres before the box on approach `side` ('south' for the ego), through
     `maneuver`, to `exit_length` metres beyond the box."""
     return _southern_path(maneuver, distance, exit_length).rotated(_QUARTER_TURNS[side])
+
+
+def turn_window(path: Path, lateral_accel: float) -> tuple[float, float, float] | None:
+    """(start, end, speed) of the path's turn, the speed at which it is taken at `lateral_accel`;
+    None for a straight path."""
+    turn = path.turn()
+    if turn is None:
+        return None
+    start, end, radius = turn
+    return start, end, math.sqrt(lateral_accel * radius)
 
 
 def exit_point(maneuver: str, beyond: float) -> tuple[float, float]:

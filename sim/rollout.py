@@ -104,25 +104,27 @@ class _Run:
         conditions: Conditions,
         *,
         seed: int,
-        expert: Expert | None,
-        steer_expert: Expert | None,
+        expert: Expert | None = None,
+        steer_expert: str | None = None,
         action_noise: float | None,
         max_steps: int,
     ) -> None:
+        """`expert`: the expert that drives (the caller asks it for actions); `steer_expert`: the name
+        of an expert whose steer replaces the chosen one."""
         if max_steps < 1:
             raise ValueError(f"max_steps must be at least 1, got {max_steps}")
         self.world = World(conditions, seed=seed, max_steps=max_steps)
-        self.expert = expert
-        self.steer_expert = steer_expert
-        for driver in (expert, steer_expert):
+        self.expert_name = expert.name if expert is not None else None
+        self.steer_expert = None if steer_expert is None else make_expert(steer_expert)
+        for driver in (expert, self.steer_expert):
             if driver is not None:
                 driver.reset(self.world)
         self.max_steps = max_steps
         self.k = 0
         self.observations = np.empty((max_steps, OBS_DIM))
-        self.signals = np.empty((max_steps, len(SIGNAL_NAMES)))
-        self.labels = np.empty((max_steps, 3))
-        self.actions = np.empty((max_steps, 3))
+        # One row per step: the signals, then the label (one numpy write per step, not three).
+        self.record = np.empty((max_steps, len(SIGNAL_NAMES) + 3))
+        self._executed = (0.0, 0.0, 0.0)
         self._noise = _ou_noise(seed, max_steps, action_noise)
 
     def observe(self) -> np.ndarray:
@@ -134,14 +136,11 @@ class _Run:
         """Records the current row with the chosen (clean) action and, unless the episode is over,
         executes it. Returns whether the episode goes on."""
         k, world = self.k, self.world
-        if self.expert is not None:
-            throttle, brake, steer = self.expert.act(world)
-        elif self.steer_expert is not None:
+        if self.steer_expert is not None:
             steer = self.steer_expert.act(world)[2]
-        self.labels[k] = (throttle, brake, steer)
         done = world.outcome is not None or k == self.max_steps - 1
-        if done:
-            executed = (throttle, brake, steer) if k == 0 else tuple(self.actions[k - 1])
+        if done and k > 0:
+            executed = self._executed
         elif self._noise is not None:
             pedal, turn = self._noise[k]
             push = throttle - brake + pedal
@@ -152,8 +151,8 @@ class _Run:
             )
         else:
             executed = (min(max(throttle, 0.0), 1.0), min(max(brake, 0.0), 1.0), min(max(steer, -1.0), 1.0))
-        self.actions[k] = executed
-        self.signals[k] = (
+        self._executed = executed
+        self.record[k] = (
             world.time,
             world.x,
             world.y,
@@ -168,6 +167,9 @@ class _Run:
             world.gap,
             float(world.collided),
             world.ado_heading,
+            throttle,
+            brake,
+            steer,
         )
         if done:
             return False
@@ -177,15 +179,16 @@ class _Run:
 
     def episode(self) -> Episode:
         steps = self.k + 1
-        signals = self.signals[:steps]
+        record = self.record[:steps]
+        signals = {name: record[:, i].copy() for i, name in enumerate(SIGNAL_NAMES)}
         return Episode(
             conditions=self.world.conditions,
-            expert=self.expert.name if self.expert is not None else None,
+            expert=self.expert_name,
             seed=self.world.seed,
-            signals={name: signals[:, i].copy() for i, name in enumerate(SIGNAL_NAMES)},
+            signals=signals,
             observations=self.observations[:steps].copy(),
-            actions=self.actions[:steps].copy(),
-            labels=self.labels[:steps].copy(),
+            actions=np.stack([signals[name] for name in ACTION_NAMES], axis=1),
+            labels=record[:, len(SIGNAL_NAMES) :].copy(),
             outcome=self.world.outcome or "timeout",
         )
 
@@ -223,10 +226,6 @@ def _policy_actions(
     return _quantize(actions)
 
 
-def _steerer(steer_expert: str | None) -> Expert | None:
-    return None if steer_expert is None else make_expert(steer_expert)
-
-
 def rollout(
     controller: Controller,
     conditions: Conditions,
@@ -243,25 +242,13 @@ def rollout(
     if isinstance(controller, Expert):
         if steer_expert is not None:
             raise ValueError("steer_expert applies to a policy, not to an expert")
-        run = _Run(
-            conditions,
-            seed=seed,
-            expert=controller,
-            steer_expert=None,
-            action_noise=action_noise,
-            max_steps=max_steps,
-        )
-        run.observe()
-        while run.advance(0.0, 0.0, 0.0):
+        run = _Run(conditions, seed=seed, expert=controller, action_noise=action_noise, max_steps=max_steps)
+        while True:
             run.observe()
-        return run.episode()
+            if not run.advance(*controller.act(run.world)):
+                return run.episode()
     run = _Run(
-        conditions,
-        seed=seed,
-        expert=None,
-        steer_expert=_steerer(steer_expert),
-        action_noise=action_noise,
-        max_steps=max_steps,
+        conditions, seed=seed, steer_expert=steer_expert, action_noise=action_noise, max_steps=max_steps
     )
     while True:
         throttle, brake, steer = _policy_actions(controller, run.observe(), (3,)).tolist()
@@ -284,14 +271,7 @@ def rollout_batch(
     if len(seeds) != len(conditions_seq):
         raise ValueError(f"got {len(conditions_seq)} conditions but {len(seeds)} seeds")
     runs = [
-        _Run(
-            c,
-            seed=s,
-            expert=None,
-            steer_expert=_steerer(steer_expert),
-            action_noise=action_noise,
-            max_steps=max_steps,
-        )
+        _Run(c, seed=s, steer_expert=steer_expert, action_noise=action_noise, max_steps=max_steps)
         for c, s in zip(conditions_seq, seeds, strict=True)
     ]
     batch = np.empty((len(runs), OBS_DIM))

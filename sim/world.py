@@ -9,6 +9,7 @@ signed clearance between the two boxes is computed exactly in `geometry.box_gap`
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Callable
 from typing import Literal
 
@@ -20,7 +21,8 @@ from sim.conditions import Conditions
 
 DT = 0.05
 """Control period (20 Hz)."""
-SUBSTEPS = 3
+SUBSTEPS = 2
+"""Contact checks per control step: one missed grazing contacts; two and four gave the same outcomes."""
 MAX_DURATION = 30.0
 MAX_STEPS = round(MAX_DURATION / DT)
 
@@ -44,59 +46,28 @@ ADO_EXIT_LENGTH = 1000.0
 EGO_EXIT_LENGTH = geometry.EXIT_LENGTH + 25.0
 """The ego's path runs on past the goal so that look-ahead points exist up to the end."""
 
-OBSERVATION_NAMES = (
-    "ego_x",
-    "ego_y",
-    "ego_vx",
-    "ego_vy",
-    "ego_heading_cos",
-    "ego_heading_sin",
-    "ego_speed",
-    "ego_accel",
-    "ado_visible",
-    "ado_x",
-    "ado_y",
-    "ado_speed",
-    "maneuver_straight",
-    "maneuver_left",
-    "maneuver_right",
-)
+_FAR, _FAST = 2000.0, 40.0
+OBSERVATION_BOUNDS = {
+    "ego_x": (-_FAR, _FAR),
+    "ego_y": (-_FAR, _FAR),
+    "ego_vx": (-_FAST, _FAST),
+    "ego_vy": (-_FAST, _FAST),
+    "ego_heading_cos": (-1.0, 1.0),
+    "ego_heading_sin": (-1.0, 1.0),
+    "ego_speed": (0.0, _FAST),
+    "ego_accel": (-200.0, 200.0),
+    "ado_visible": (0.0, 1.0),
+    "ado_x": (-_FAR, _FAR),
+    "ado_y": (-_FAR, _FAR),
+    "ado_speed": (-_FAST, _FAST + 20.0),
+    "maneuver_straight": (0.0, 1.0),
+    "maneuver_left": (0.0, 1.0),
+    "maneuver_right": (0.0, 1.0),
+}
+"""The learner's observation, in order, with bounds no value can leave (the ado drives on for up to
+500 m; its speed is noisy). The ado's entries are zero while it is out of sight."""
+OBSERVATION_NAMES = tuple(OBSERVATION_BOUNDS)
 OBS_DIM = len(OBSERVATION_NAMES)
-OBSERVATION_LOW = (
-    -2000.0,
-    -2000.0,
-    -40.0,
-    -40.0,
-    -1.0,
-    -1.0,
-    0.0,
-    -200.0,
-    0.0,
-    -2000.0,
-    -2000.0,
-    -40.0,
-    0.0,
-    0.0,
-    0.0,
-)
-"""Bounds no observation can leave (the ado drives on for up to 500 m; its speed is noisy)."""
-OBSERVATION_HIGH = (
-    2000.0,
-    2000.0,
-    40.0,
-    40.0,
-    1.0,
-    1.0,
-    40.0,
-    200.0,
-    1.0,
-    2000.0,
-    2000.0,
-    60.0,
-    1.0,
-    1.0,
-    1.0,
-)
 ADO_POSITION_NOISE_STD = math.sqrt(2.0)
 """The paper's noise on the ado's location (variance 2 per coordinate) and speed (variance 1)."""
 ADO_SPEED_NOISE_STD = 1.0
@@ -130,6 +101,9 @@ class World:
     """
 
     def __init__(self, conditions: Conditions, *, seed: int, max_steps: int = MAX_STEPS) -> None:
+        seed = operator.index(seed)
+        if seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {seed}")
         self.conditions = conditions
         self.seed = seed
         self.max_steps = max_steps
@@ -140,7 +114,7 @@ class World:
         self.ado_path = geometry.lane_path(
             conditions.spawn_side, conditions.ado_maneuver, conditions.ado_distance, ADO_EXIT_LENGTH
         )
-        self._ado_turn = _turn_window(self.ado_path, ADO_TURN_LATERAL_ACCEL)
+        self._ado_turn = geometry.turn_window(self.ado_path, ADO_TURN_LATERAL_ACCEL)
         self.maneuver_code = (
             float(conditions.ego_maneuver == "straight"),
             float(conditions.ego_maneuver == "left"),
@@ -278,12 +252,3 @@ class World:
         else:
             ado = (0.0, 0.0, 0.0, 0.0)
         out[:] = (self.x, self.y, v * c, v * s, c, s, v, self.accel, *ado, *self.maneuver_code)
-
-
-def _turn_window(path: geometry.Path, lateral_accel: float) -> tuple[float, float, float] | None:
-    """(start, end, speed) of the path's arc, the speed at which it is taken at `lateral_accel`."""
-    for index, segment in enumerate(path.segments):
-        if isinstance(segment, geometry.Arc):
-            start = path.segment_start(index)
-            return start, start + segment.length, math.sqrt(lateral_accel * segment.radius)
-    return None

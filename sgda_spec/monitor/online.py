@@ -102,7 +102,9 @@ class Status(enum.Enum):
 class Verdict:
     """The verdict at time 0 given the samples so far. ``lower <= upper`` bound the robustness the
     formula will have at time 0 however the trace continues or ends (they are equal once it is
-    determined); ``status`` is decided as soon as every continuation agrees."""
+    determined). ``status`` is decided once the samples so far settle it: at the first violation
+    of an ``always`` or witness of an ``eventually`` or ``until`` whose operands are decided sample
+    by sample, and at the latest when the formula's horizon has passed."""
 
     status: Status
     lower: float
@@ -1133,6 +1135,7 @@ class _Engine:
         slow = self._advance
         bad_time = self._bad_time
         mode = 0 if delay is None or output is None else 1 if delay == 0 else 2
+        only = steps[0] if len(steps) == 1 else None  # a single node (a fused window) needs no loop
 
         def update(t: float, /, **signals: Any) -> Sample | None:
             n = ctx.count
@@ -1163,8 +1166,11 @@ class _Engine:
                     values = coerce(values if count > 1 else (values,), n)
                 R[:count] = values
             if ctx.fast:
-                for step in steps:
-                    step()
+                if only is not None:
+                    only()
+                else:
+                    for step in steps:
+                        step()
                 ctx.count = n + 1
             else:
                 slow(n, R[:count])

@@ -174,20 +174,28 @@ def _episode_seeds(rng: np.random.Generator, n: int) -> list[int]:
     return [int(s) for s in rng.integers(0, 2**31 - 1, size=n)]
 
 
-Reporter = Callable[[str, int, int], None]
+Progress = Callable[[str, int, int], None]
 """(stage, done, total): progress of the running job's current stage."""
-_reporter: Reporter | None = None
+Log = Callable[[str], None]
+"""A line worth keeping in the run's log (e.g. a finished round and its outcomes)."""
+_progress: Progress | None = None
+_log: Log | None = None
 
 
-def set_reporter(reporter: Reporter | None) -> None:
-    """Where the running job reports its progress (the runner sets one per job)."""
-    global _reporter
-    _reporter = reporter
+def set_reporter(progress: Progress | None, log: Log | None = None) -> None:
+    """Where the running job reports its progress and log lines (the runner sets them per job)."""
+    global _progress, _log
+    _progress, _log = progress, log
 
 
 def _notify(stage: str, done: int = 0, total: int = 0) -> None:
-    if _reporter is not None:
-        _reporter(stage, done, total)
+    if _progress is not None:
+        _progress(stage, done, total)
+
+
+def _announce(message: str) -> None:
+    if _log is not None:
+        _log(message)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -436,6 +444,13 @@ def _arm_round(
         store.write_arrays(tmp / "data.npz", new_data)
         new_policy.save(tmp / "model.pt")
         store.write_json(tmp / "state.json", state)
+    pool_text = (
+        f"learner cells of the pool {state['pool_composition']}, " if "pool_composition" in state else ""
+    )
+    _announce(
+        f"round {r + 1}/{config.rounds} done in {sum(timer.seconds.values()):.0f} s: {pool_text}"
+        f"expert cells of the selected {state['composition']}"
+    )
 
 
 def job_arm(ctx: _Context, seed: int, method: str) -> dict[str, Any]:

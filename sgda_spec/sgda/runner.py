@@ -138,6 +138,17 @@ class _Display:
             return
         bar.set_postfix_str(f"{stage} {done}/{total}" if total else stage)
 
+    def line(self, key: str, message: str) -> None:
+        self._emit(f"[{time.strftime('%H:%M:%S')}] {key} {message}")
+
+    def _emit(self, message: str) -> None:
+        if self.log is None:
+            return
+        if self.enabled:
+            tqdm.write(message, file=sys.stderr)
+        else:
+            self.log(message)
+
     def end(self, job: Job, *, counted: bool) -> None:
         bar = self.bars.pop(job.key, None)
         if bar is not None:
@@ -147,12 +158,7 @@ class _Display:
             self.overall.update(1)
         seconds = time.perf_counter() - self.started.pop(job.key, time.perf_counter())
         self.durations[job.key] = seconds
-        message = f"[{time.strftime('%H:%M:%S')}] {job.key} done in {seconds:.0f} s"
-        if self.log is not None:
-            if self.enabled:
-                tqdm.write(message, file=sys.stderr)
-            else:
-                self.log(message)
+        self._emit(f"[{time.strftime('%H:%M:%S')}] {job.key} done in {seconds:.0f} s")
 
     def close(self) -> None:
         for bar in self.bars.values():
@@ -173,7 +179,9 @@ def _run_inline(planner: Planner, display: _Display) -> None:
             job = ready[0]
             planner.start(job)
             display.begin(job)
-            loop.set_reporter(functools.partial(display.progress, job.key))
+            loop.set_reporter(
+                functools.partial(display.progress, job.key), functools.partial(display.line, job.key)
+            )
             job.function(*job.args)
             planner.complete(job)
             display.end(job, counted=_counted(job.key))
@@ -183,6 +191,10 @@ def _run_inline(planner: Planner, display: _Display) -> None:
 
 def _forward(events: Any, key: str, stage: str, done: int, total: int) -> None:
     events.put(("progress", key, stage, done, total))
+
+
+def _forward_line(events: Any, key: str, message: str) -> None:
+    events.put(("line", key, message))
 
 
 def _worker(tasks: Any, events: Any) -> None:
@@ -196,7 +208,9 @@ def _worker(tasks: Any, events: Any) -> None:
         if task is None:
             return
         key, function, args = task
-        loop.set_reporter(functools.partial(_forward, events, key))
+        loop.set_reporter(
+            functools.partial(_forward, events, key), functools.partial(_forward_line, events, key)
+        )
         try:
             function(*args)
         except BaseException:
@@ -254,6 +268,9 @@ def _run_workers(planner: Planner, display: _Display, workers: int) -> None:
             kind, key = event[0], event[1]
             if kind == "progress":
                 display.progress(key, event[2], event[3], event[4])
+                continue
+            if kind == "line":
+                display.line(key, event[2])
                 continue
             worker = next(i for i, job in running.items() if job.key == key)
             job = running.pop(worker)

@@ -216,22 +216,23 @@ def test_resume_after_a_kill_and_after_a_crash_gives_the_uninterrupted_results(
         os.killpg(process.pid, signal.SIGKILL)
         process.wait()
     assert not (run_dir / "report").exists()
-    # 2. Resume, and crash in the middle of the third method's second round.
+    # 2. Resume, and crash in the middle of the third arm's second round. Arms run longest first: SGDA,
+    # single-spec (Bayesian optimisation), ind-props (cross-entropy), uniform.
     Recording.log = []
-    before = CONFIG.rounds * CONFIG.selected + CONFIG.selected  # ind-props, then single-spec's first round
+    before = CONFIG.rounds * CONFIG.selected + CONFIG.selected  # single-spec, then ind-props' first round
     if not (run_dir / "seed0" / "sgda" / "round1").exists():
         before += CONFIG.selected  # the kill came before SGDA's second round
     Recording.fail_at = before + 2
     with pytest.raises(RuntimeError, match="simulated crash"):
         run_experiment(recording_problem(), CONFIG, run_dir, workers=0, progress=False)
-    assert (run_dir / "seed0" / "single-spec" / "round0").exists()
-    assert not (run_dir / "seed0" / "single-spec" / "round1").exists()
+    assert (run_dir / "seed0" / "ind-props" / "round0").exists()
+    assert not (run_dir / "seed0" / "ind-props" / "round1").exists()
     assert not list(run_dir.rglob("*.tmp-*"))
     # 3. Resume to the end: the same results as the run that was never interrupted.
     Recording.log, Recording.fail_at = [], None
     resumed = run_experiment(recording_problem(), CONFIG, run_dir, workers=0, progress=False)
     assert comparable(json.loads(json.dumps(resumed, default=lambda o: o.tolist()))) == comparable(results)
-    # Only what was missing was redone: single-spec's second round and the uniform baseline.
+    # Only what was missing was redone: ind-props' second round and the uniform baseline.
     demos = sum(1 for kind, _, _ in Recording.log if kind == "demonstration")
     assert demos == CONFIG.selected + CONFIG.rounds * CONFIG.selected
 

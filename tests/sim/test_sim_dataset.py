@@ -81,3 +81,16 @@ def test_unreadable_files_are_named_in_the_error(tmp_path: Path, episodes: list)
         read_episode(single)
     with pytest.raises(EpisodeFileError, match="not a directory"):
         read_dataset(tmp_path / "nowhere")
+
+
+def test_bad_conditions_in_a_file_are_reported(tmp_path: Path, episodes: list) -> None:
+    path = write_episode(tmp_path / "one.npz", episodes[1])
+    with np.load(path, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    for text, words in (
+        ("[1, 2]", "expected a JSON object"),
+        ('{"ado_distance": 3}', "missing condition field 'spawn_side'"),
+    ):
+        np.savez(tmp_path / "bad.npz", **{**arrays, "conditions": np.array(text)})
+        with pytest.raises(EpisodeFileError, match=rf"bad\.npz: bad conditions .*{words}"):
+            read_episode(tmp_path / "bad.npz")

@@ -90,3 +90,11 @@ def test_sensor_noise_depends_on_the_seed_only() -> None:
     other = rollout(make_expert("autopilot"), c, seed=2)
     np.testing.assert_array_equal(a.observations[0], b.observations[0])
     assert not np.array_equal(a.observations[0], other.observations[0])
+
+
+def test_seeds_are_non_negative_integers() -> None:
+    with pytest.raises(ValueError, match="seed must be a non-negative integer, got -1"):
+        rollout(make_expert("autopilot"), conditions(), seed=-1)
+    with pytest.raises(TypeError):
+        rollout(make_expert("autopilot"), conditions(), seed=1.5)  # type: ignore[arg-type]
+    assert rollout(make_expert("autopilot"), conditions(), seed=np.int64(3), max_steps=5).seed == 3
