@@ -1,14 +1,19 @@
 """Simulator speed, and the experts' coverage of the intersection spec's partition.
 
-    python benchmarks/sim.py                      # speed and coverage (2,000 episodes per expert)
-    python benchmarks/sim.py --coverage 0         # speed only
+    python benchmarks/sim.py                 # speed, then coverage (2,000 episodes per expert)
+    python benchmarks/sim.py --no-speed      # coverage only
+    python benchmarks/sim.py --coverage 0    # speed only
 
-Speed is simulated control steps per second: the autopilot on one process, on two processes (the
-ratio to one is the scaling), and lock-step batched rollouts of a 3x256 float64 MLP. Each figure is the
-best of several repeats; a pure-Python loop timed in the same process is the anchor (how fast this
-machine runs Python right now: on a shared host it varies). Coverage counts the episodes of each
-expert per cell of specs/intersection.spec over uniform-prior conditions. Prints tables and writes
-benchmarks/results/sim.json; exits 1 if a target is missed.
+Speed is simulated control steps per second: the autopilot on one process; on two processes, each
+running the one process's episodes (the ratio to one process is the scaling); and lock-step batched
+rollouts of a 3x256 float64 MLP with random weights (throttle and brake; the autopilot steers, as in
+the paper's turns). Each figure is the best of several repeats. Next to each wall-clock rate is the rate
+per second of CPU time the simulating processes got: on this shared 2-core machine other jobs take
+CPU away, which lowers the wall-clock figures (the scaling most) but not these. A pure-Python loop
+timed in the same process is the anchor for how fast the machine runs Python at the moment.
+
+Coverage counts each expert's episodes per cell of specs/intersection.spec over uniform-prior
+conditions. Prints tables, writes benchmarks/results/sim.json, exits 1 if a target is missed.
 """
 
 from __future__ import annotations
@@ -111,14 +116,16 @@ def speed(repeats: int, episodes: int) -> dict[str, float]:
             start = time.perf_counter()
             parts = list(pool.map(_expert_steps, [("autopilot", episodes, r)] * 2))
             wall = time.perf_counter() - start
-            two_runs.append((sum(p[0] for p in parts), wall, max(p[2] for p in parts)))
-    two, _ = _rates(two_runs)
+            # CPU: the workers' total, so that the rate is per core (it drops if they slow each other).
+            two_runs.append((sum(p[0] for p in parts), wall, sum(p[2] for p in parts)))
+    two, two_cpu = _rates(two_runs)
     batch, batch_cpu = _rates([_batch_steps(64, 3000 + r) for r in range(repeats)])
     return {
         "anchor_loop_seconds": anchor,
         "autopilot_steps_per_s_1_process": one,
         "autopilot_steps_per_cpu_s_1_process": one_cpu,
         "autopilot_steps_per_s_2_processes": two,
+        "autopilot_steps_per_cpu_s_2_processes": two_cpu,
         "scaling_2_processes": two / one,
         "mlp_lockstep_steps_per_s": batch,
         "mlp_lockstep_steps_per_cpu_s": batch_cpu,
@@ -172,7 +179,7 @@ def _print_speed(figures: dict[str, float], load: float, checks: dict[str, bool]
         (
             "autopilot, 2 processes",
             figures["autopilot_steps_per_s_2_processes"],
-            "",
+            f"{figures['autopilot_steps_per_cpu_s_2_processes']:.0f}",
             f"x{figures['scaling_2_processes']:.2f} >= {TARGET_SCALING}",
             checks["autopilot 2 processes"],
         ),
@@ -190,9 +197,9 @@ def _print_speed(figures: dict[str, float], load: float, checks: dict[str, bool]
 
 def _print_coverage(counts: dict[str, list[int]], episodes: int, seed: int) -> None:
     print(f"cells of {SPEC.relative_to(ROOT)}, {episodes} uniform-prior episodes per expert (seed {seed})")
-    print(f"{'cell':>4}  {'':<52}" + "".join(f"{e:>11}" for e in counts))
+    print(f"{'cell':>4}  {'':<62}" + "".join(f"{e:>11}" for e in counts))
     for index in range(8):
-        print(f"{index:>4}  {_describe_cell(index):<52}" + "".join(f"{counts[e][index]:>11}" for e in counts))
+        print(f"{index:>4}  {_describe_cell(index):<62}" + "".join(f"{counts[e][index]:>11}" for e in counts))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -4,9 +4,14 @@ partition used for specification-guided data aggregation.
     spec = sgda_spec.load_spec("specs/intersection.spec", params={"brake_limit": 0.5})
     spec.monitor("avoid_collisions").robustness(trace)    # (T,)
     ev = spec.evaluate(sgda_spec.read_traces("runs/"))    # verdicts at t = 0 and partition cells
+    live = spec.online(period=0.05)                       # inside a step loop:
+    verdict = live.update(t, gap=gap, speed=speed, brake=brake)  # .cell once every property is decided
+
+``Monitor.torch()`` gives the same monitors on torch tensors; torch is imported only then.
 """
 
 from .errors import SpecError, SpecNameError, SpecSyntaxError, SpecTypeError, SpecValueError, TraceError
+from .monitor.online import OnlineMonitor, PartitionOnlineMonitor, PartitionVerdict, Status, Verdict
 from .partition import Cell, CellCount, Coverage, Partition
 from .spec import Evaluation, Monitor, Property, Spec, load_spec, parse_spec
 from .traces import TraceSet, read_traces
@@ -17,7 +22,10 @@ __all__ = [
     "Coverage",
     "Evaluation",
     "Monitor",
+    "OnlineMonitor",
     "Partition",
+    "PartitionOnlineMonitor",
+    "PartitionVerdict",
     "Property",
     "Spec",
     "SpecError",
@@ -25,8 +33,10 @@ __all__ = [
     "SpecSyntaxError",
     "SpecTypeError",
     "SpecValueError",
+    "Status",
     "TraceError",
     "TraceSet",
+    "Verdict",
     "load_spec",
     "parse_spec",
     "read_traces",

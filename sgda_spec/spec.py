@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -21,12 +22,16 @@ from . import ast
 from .check import CheckedSpec, check
 from .errors import SpecNameError, SpecSyntaxError, SpecValueError
 from .monitor.offline import run, run_at_zero
+from .monitor.online import OnlineMonitor, PartitionOnlineMonitor
 from .monitor.program import Program, lower
 from .parser import parse_module
 from .partition import Coverage, Partition
 from .source import Source, Span
 from .traces import Batch, collect, is_columns
 from .unparse import unparse
+
+if TYPE_CHECKING:  # torch stays an optional import: Monitor.torch imports the back end when called
+    from .monitor.torch_backend import TorchMonitor
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -108,6 +113,13 @@ class Spec:
             program = self._programs[period] = lower([p.node for p in self.properties], period=period)
         return program
 
+    def online(self, *, period: float = 1.0) -> PartitionOnlineMonitor:
+        """A streaming monitor of all properties for a step loop sampled every ``period`` time
+        units: ``update(t, **signals)`` returns every property's verdict at time 0 so far and, once
+        all are decided, the partition cell, so an episode can end as soon as its cell is known."""
+        return PartitionOnlineMonitor(self.program(period=period), names=[p.name for p in self.properties],
+                                      signal_types=self._types)
+
     def _signal_types(self, nodes: list[ast.Node]) -> dict[str, ast.SignalType]:
         used: set[str] = set()
         for node in nodes:
@@ -121,7 +133,8 @@ class Spec:
         column), a sequence of traces (of any lengths and sampling periods), a ``TraceSet`` from
         ``read_traces``, or a mapping of signal name to ``(N, T)`` array with a ``lengths`` vector.
         Bad traces raise ``TraceError``."""
-        count, batches = collect(traces, signals=self._types)
+        # Each batch is done with before the next is asked for: its buffers can be reused.
+        count, batches = collect(traces, signals=self._types, reuse=True)
         width = len(self.properties)
         robustness = np.zeros((count, width))
         satisfied = np.zeros((count, width), dtype=bool)
@@ -134,6 +147,8 @@ class Spec:
                 r, s = run_at_zero(self._compiled(batch), batch.signals, batch.lengths)
                 robustness[batch.rows] = r
                 satisfied[batch.rows] = s
+            # The next batch is built while this name still holds the last one: let its memory go.
+            del batch
         return Evaluation(properties=tuple(p.name for p in self.properties), robustness=robustness,
                           satisfied=satisfied, cells=self.partition.classify(satisfied), lengths=lengths,
                           periods=periods, partition=self.partition)
@@ -211,6 +226,20 @@ class Monitor:
         if program is None:
             program = self._programs[period] = lower([self.property.node], period=period)
         return program
+
+    def online(self, *, period: float = 1.0) -> OnlineMonitor:
+        """A streaming monitor of the formula for a step loop sampled every ``period`` time units:
+        ``update(t, **signals)`` returns ``(time, robustness, verdict)`` of the sample it decides,
+        ``delay`` samples back (the formula's future horizon); ``finish()`` returns the rest. Together
+        they are ``robustness`` and ``satisfied`` of the whole trace."""
+        return OnlineMonitor(self.program(period=period), signal_types=self._types)
+
+    def torch(self, *, period: float = 1.0, temperature: float | None = None) -> TorchMonitor:
+        """The formula on torch tensors (``(T,)`` or padded ``(N, T)`` with ``lengths``), exact or,
+        with a ``temperature``, smooth and differentiable. Needs torch installed."""
+        from .monitor.torch_backend import TorchMonitor
+
+        return TorchMonitor(self.program(period=period), temperature=temperature)
 
     def _run(self, trace: object) -> tuple[FloatArray, BoolArray]:
         if not isinstance(trace, Mapping):

@@ -19,8 +19,8 @@ import re
 import struct
 import zipfile
 import zlib
-from collections import Counter, defaultdict
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections import Counter
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, overload
@@ -41,9 +41,14 @@ UNIFORM_TOLERANCE = 0.01
 # A mean step this close to a round decimal or to 1/rate for a whole-number rate is snapped to it, so
 # that interval bounds such as 0.3 stay exact multiples of a period estimated from rounded times.
 _SNAP_TOLERANCE = 1e-4
-# Rows per monitor call are capped so that one padded column holds about this many samples: a huge
-# batch runs in pieces whose intermediates stay small.
-_CHUNK_SAMPLES = 1 << 20
+# Traces are validated and batched in slices of about this many samples (512 KiB per float64
+# column), whose intermediates stay in cache and whose buffers are reused from slice to slice: on
+# 1,000 x 500 traces this measured 1.5-2x faster than whole batches, which touch fresh pages, and
+# than slices of a quarter or four times the size (fixed costs per slice; caches).
+_SLICE_SAMPLES = 1 << 16
+# Padded columns are not copied into slices but viewed, so only fixed costs per slice count: their
+# slices are larger (best of 2^14 .. 2^18 on 1,000 x 500).
+_COLUMN_SLICE_SAMPLES = 1 << 18
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -106,41 +111,52 @@ class TraceSet(Sequence[Mapping[str, np.ndarray]]):
 # Normalisation
 
 
-def collect(traces: object, *, signals: Mapping[str, SignalType]) -> tuple[int, list[Batch]]:
+def collect(traces: object, *, signals: Mapping[str, SignalType],
+            reuse: bool = False) -> tuple[int, Iterator[Batch]]:
     """Validates ``traces`` for the given signals and groups them into batches by sampling period.
 
     ``traces`` is one trace (a mapping of 1-D arrays), a sequence of traces (any lengths, any periods),
     a ``TraceSet``, or a mapping of ``(N, T)`` columns with an optional ``lengths`` vector (all rows full
-    length without it). Returns the number of traces and the batches; their ``rows`` partition
-    ``range(N)``."""
+    length without it). Returns the number of traces and an iterator over the batches, whose ``rows``
+    partition ``range(N)``.
+
+    The traces are validated and batched in slices of the caller's order of a bounded number of
+    samples, as the batches are consumed: memory stays bounded and in cache. A bad trace raises
+    ``TraceError`` from the iteration (or at once, for malformed padded columns); it is always the
+    problem of the earliest bad trace, since a slice is validated whole before any of its batches is
+    produced. With ``reuse``, the arrays of a batch may be overwritten once the next batch is asked
+    for: for consumers done with each batch by then, which saves touching fresh memory (page faults
+    cost more than the stacking itself here)."""
     if isinstance(traces, Mapping):
         if is_columns(traces, signals):
             return _from_columns(traces, signals)
-        return _one_valid(traces, signals) or _from_sequence([traces], ["trace"], signals)
+        one = _one_valid(traces, signals)
+        return 1, iter([one]) if one is not None else _from_sequence([traces], ["trace"], signals, reuse)
     if isinstance(traces, TraceSet):
-        return _from_sequence(traces, traces.names, signals)
+        return len(traces), _from_sequence(traces, traces.names, signals, reuse)
     if isinstance(traces, Sequence) and not isinstance(traces, str | bytes):
-        return _from_sequence(traces, [f"trace {k}" for k in range(len(traces))], signals)
+        return len(traces), _from_sequence(traces, [f"trace {k}" for k in range(len(traces))], signals, reuse)
     raise TypeError(
         "expected a trace (a mapping of signal name to 1-D array), a sequence of traces, or a mapping "
         f"of signal name to (N, T) array with 'lengths'; got {type(traces).__name__}"
     )
 
 
-def _one_valid(trace: Mapping[Any, Any], signals: Mapping[str, SignalType]) -> tuple[int, list[Batch]] | None:
-    """One trace in a handful of numpy calls, for callers that monitor traces one at a time; None
-    when any check fails or is in doubt, and the general path then finds and reports the problem."""
+def _one_valid(trace: Mapping[Any, Any], signals: Mapping[str, SignalType]) -> Batch | None:
+    """One trace in a handful of numpy calls, for callers that monitor traces one at a time (the
+    general path costs about five times as many); None when any check fails or is in doubt, and the
+    general path then finds and reports the problem."""
     needed = sorted(signals)
     try:
         row, time, length = _shape_checked(trace, "trace", needed)
-    except TraceError:
+    except (TraceError, TypeError):
         return None
     block: dict[str, FloatArray] = {}
     for signal, array in zip(needed, row, strict=True):
         values = np.asarray(array, dtype=np.float64)
         kind = signals[signal]
         if kind == "float":
-            good = not np.isnan(values).any()
+            good = not np.isnan(values.min())
         elif kind == "int":
             good = bool(np.isfinite(values).all() and (values == np.floor(values)).all())
         else:
@@ -148,18 +164,22 @@ def _one_valid(trace: Mapping[Any, Any], signals: Mapping[str, SignalType]) -> t
         if not good:
             return None
         block[signal] = values[None, :]
-    period = 1.0
-    if time is not None and length > 1:
+    period = 1.0  # also for one sample with a time column: no other trace lends it a period
+    if time is not None:
         stamps = np.asarray(time, dtype=np.float64)
-        steps = np.diff(stamps)
-        smallest, largest = steps.min(), steps.max()
-        # As in _periods: steps within 1% of each other are within 1% of their median.
-        with np.errstate(invalid="ignore"):
-            if not (smallest > 0 and largest - smallest <= UNIFORM_TOLERANCE * smallest):
+        if length == 1:
+            if not math.isfinite(stamps[0]):
                 return None
-        period = snap_period(float((stamps[-1] - stamps[0]) / (length - 1)))
-    return 1, [Batch(block, np.array([length], dtype=np.int64), np.zeros(1, dtype=np.int64), period,
-                     ("trace",))]
+        else:
+            # As in _periods: steps within 1% of each other are within 1% of their median; a
+            # non-finite time makes this false.
+            with np.errstate(invalid="ignore", over="ignore"):
+                steps = np.diff(stamps)
+                smallest, largest = steps.min(), steps.max()
+                if not (smallest > 0 and largest - smallest <= UNIFORM_TOLERANCE * smallest):
+                    return None
+            period = snap_period(float((stamps[-1] - stamps[0]) / (length - 1)))
+    return Batch(block, np.array([length], dtype=np.int64), np.zeros(1, dtype=np.int64), period, ("trace",))
 
 
 def is_columns(mapping: Mapping[Any, Any], signals: Mapping[str, SignalType]) -> bool:
@@ -200,44 +220,179 @@ def _ragged(name: str, signal: str, got: int, first: str, length: int) -> TraceE
                       file=name, signal=signal, sample=min(got, length))
 
 
-def _from_sequence(traces: Sequence[Any], names: Sequence[str],
-                   signals: Mapping[str, SignalType]) -> tuple[int, list[Batch]]:
+def _from_sequence(traces: Sequence[Any], names: Sequence[str], signals: Mapping[str, SignalType],
+                   reuse: bool) -> Iterator[Batch]:
     needed = sorted(signals)
-    # The Python work per trace is the key lookups and shape checks below; all value checks run on
-    # traces of one length stacked together.
-    by_length: dict[int, list[int]] = defaultdict(list)
-    columns: list[list[np.ndarray]] = []
-    times: list[np.ndarray | None] = []
+    held, scratch = _Held(), _Scratch()
+    plan = _plan(traces, needed)
+    if plan is not None:
+        columns, lengths = plan
+        for start, stop in _slice_bounds(lengths):
+            gathered = _concatenated(columns, lengths, start, stop, needed, scratch if reuse else None,
+                                     scratch)
+            yield from _handed_over(_sequence_slice(traces, start, stop, gathered, names, signals, held,
+                                                    scratch))
+    else:
+        size = max(1, _SLICE_SAMPLES // _first_length(traces, needed))
+        for start in range(0, len(traces), size):
+            stop = min(len(traces), start + size)
+            yield from _handed_over(_sequence_slice(traces, start, stop, None, names, signals, held, scratch))
+    yield from _handed_over(held.rest())
+
+
+_Gathered = tuple[dict[str, FloatArray], IntArray, FloatArray | None, IntArray]
+
+
+def _sequence_slice(traces: Sequence[Any], start: int, stop: int, gathered: _Gathered | None,
+                    names: Sequence[str], signals: Mapping[str, SignalType], held: _Held,
+                    scratch: _Scratch) -> list[Batch]:
+    """The batches of the traces ``start..stop-1``: from their columns as ``_concatenated`` gathered
+    them, or else (None) checked one by one, which finds and names any problem."""
+    needed = sorted(signals)
     problems = _Earliest()
+    if gathered is None:
+        # Every Sequence indexes by int; not every one slices.
+        part = (traces[start:stop] if isinstance(traces, list | tuple)
+                else [traces[k] for k in range(start, stop)])
+        gathered = _gathered_one_by_one(part, start, names, needed, problems)
+    values, lengths, time, timed = gathered
+    rows = np.arange(start, start + len(lengths), dtype=np.int64)
+    layout = _Layout(_starts(lengths), lengths, rows, names)
+    for signal in needed:
+        _check_values(values[signal], signals[signal], signal, layout, problems)
+    periods = np.ones(len(lengths))
+    if time is not None:
+        own = (layout if len(timed) == len(lengths)
+               else _Layout(_starts(lengths[timed]), lengths[timed], rows[timed], names))
+        periods[timed] = _periods(time, own, problems, scratch)
+    problems.raise_first()
+    return held.batches(values, layout, periods)
+
+
+def _handed_over(batches: list[Batch]) -> Iterator[Batch]:
+    """Yields the batches keeping no reference to those already yielded, so that a slice's memory
+    is free for the next one once the consumer is done with it."""
+    batches.reverse()
+    while batches:
+        yield batches.pop()
+
+
+def _first_length(traces: Sequence[Any], needed: Sequence[str]) -> int:
+    """The first trace's length as far as a glance tells (1 if it does not), to size slices."""
+    try:
+        return max(1, len(traces[0][needed[0]]))
+    except (IndexError, KeyError, TypeError):
+        return 1
+
+
+def _plan(traces: Sequence[Any], needed: Sequence[str]) -> tuple[dict[str, list[Any]], IntArray] | None:
+    """Every trace's columns, key by key, and the traces' lengths, with no Python work per trace
+    beyond key lookups. None if any trace is in doubt (not a mapping, a missing key, a time column in
+    some traces only, ragged or empty); its slice is then checked one by one."""
+    count = len(traces)
+    if not needed or not count or not all(issubclass(kind, Mapping) for kind in set(map(type, traces))):
+        return None
+    timed = [TIME in trace for trace in traces]
+    if any(timed) and not all(timed):
+        return None
+    columns: dict[str, list[Any]] = {}
+    lengths = np.zeros(0, dtype=np.int64)
+    for position, key in enumerate((*needed, TIME) if timed[0] else needed):
+        try:
+            column = [trace[key] for trace in traces]
+            got = np.fromiter(map(len, column), dtype=np.int64, count=count)
+        except (KeyError, TypeError):
+            return None
+        if position and (got != lengths).any():
+            return None
+        columns[key], lengths = column, got
+    return (columns, lengths) if lengths.min() >= 1 else None
+
+
+def _slice_bounds(lengths: IntArray) -> list[tuple[int, int]]:
+    """Consecutive traces of about ``_SLICE_SAMPLES`` samples (at least one trace) per slice."""
+    ends = np.cumsum(lengths)
+    bounds: list[tuple[int, int]] = []
+    start = 0
+    while start < len(lengths):
+        limit = (int(ends[start - 1]) if start else 0) + _SLICE_SAMPLES
+        stop = max(start + 1, int(np.searchsorted(ends, limit, side="right")))
+        bounds.append((start, stop))
+        start = stop
+    return bounds
+
+
+def _concatenated(columns: Mapping[str, list[Any]], lengths: IntArray, start: int, stop: int,
+                  needed: Sequence[str], reused: _Scratch | None, scratch: _Scratch) -> _Gathered | None:
+    """The columns of traces ``start..stop-1`` laid end to end, signal by signal, in buffers of
+    ``reused`` if given (else fresh), the time column in ``scratch`` (it never leaves the slice);
+    None if one is not a 1-D array of numbers."""
+    own = lengths[start:stop]
+    total = int(own.sum())
+    try:
+        # Casting to float64 the same_kind way accepts exactly the bool, int and float dtypes.
+        values = {key: np.concatenate(columns[key][start:stop], dtype=np.float64) if reused is None
+                  else np.concatenate(columns[key][start:stop], out=reused.get(f"signal {key}", total))
+                  for key in needed}
+        time = (np.concatenate(columns[TIME][start:stop], out=scratch.get(TIME, total))
+                if TIME in columns else None)
+    except (TypeError, ValueError):
+        return None
+    if any(v.shape != (total,) for v in values.values()):
+        return None
+    return values, own, time, np.arange(len(own) if time is not None else 0, dtype=np.int64)
+
+
+class _Scratch:
+    """Buffers reused from slice to slice for arrays that never leave a slice (time columns and
+    their steps): fresh memory costs more than the work done on it here (page faults)."""
+
+    __slots__ = ("_buffers",)
+
+    def __init__(self) -> None:
+        self._buffers: dict[str, FloatArray] = {}
+
+    def get(self, name: str, size: int) -> FloatArray:
+        buffer = self._buffers.get(name)
+        if buffer is None or buffer.size < size:
+            buffer = self._buffers[name] = np.empty(max(size, _SLICE_SAMPLES))
+        return buffer[:size]
+
+
+def _gathered_one_by_one(traces: Sequence[Any], start: int, names: Sequence[str], needed: Sequence[str],
+                         problems: _Earliest) -> _Gathered:
+    """As ``_gathered`` for the traces at ``start..`` of the caller's collection, checking each
+    trace's shape in turn; the traces before the first bad one are gathered, so that value problems
+    in earlier traces can still be reported first."""
+    columns: list[list[np.ndarray]] = []
+    times: list[np.ndarray] = []
+    timed: list[int] = []
+    lengths: list[int] = []
     for k, trace in enumerate(traces):
         try:
-            row, time, length = _shape_checked(trace, names[k], needed)
-        except TraceError as exc:
-            # Value problems in earlier traces are reported first: check those before raising.
-            problems.add(k, exc)
+            row, time, length = _shape_checked(trace, names[start + k], needed)
+        except (TraceError, TypeError) as exc:
+            problems.add(start + k, exc)
             break
-        by_length[length].append(k)
         columns.append(row)
-        times.append(time)
+        lengths.append(length)
+        if time is not None:
+            times.append(time)
+            timed.append(k)
+    values = {signal: _float_concatenated([row[j] for row in columns]) for j, signal in enumerate(needed)}
+    return (values, np.array(lengths, dtype=np.int64), _float_concatenated(times) if times else None,
+            np.array(timed, dtype=np.int64))
 
-    n = len(columns)
-    lengths = np.zeros(n, dtype=np.int64)
-    periods = np.ones(n)
-    blocks: list[tuple[IntArray, dict[str, FloatArray]]] = []
-    for length, members in by_length.items():
-        rows = np.asarray(members, dtype=np.int64)
-        lengths[rows] = length
-        block = {signal: _stack([columns[k][j] for k in members]) for j, signal in enumerate(needed)}
-        for signal, values in block.items():
-            _check_values(values, signals[signal], signal, names, rows, problems)
-        timed = [(k, stamps) for k in members if (stamps := times[k]) is not None]
-        if timed:
-            timed_rows = np.asarray([k for k, _ in timed], dtype=np.int64)
-            periods[timed_rows] = _periods(_stack([stamps for _, stamps in timed]),
-                                           np.full(len(timed), length), names, timed_rows, problems)
-        blocks.append((rows, block))
-    problems.raise_first()
-    return n, _assemble(blocks, lengths, periods, needed, names)
+
+def _float_concatenated(arrays: Sequence[np.ndarray]) -> FloatArray:
+    return np.concatenate(arrays, dtype=np.float64) if arrays else np.empty(0)
+
+
+def _starts(lengths: IntArray) -> IntArray:
+    """Where each of traces laid end to end starts."""
+    starts = np.zeros(len(lengths), dtype=np.int64)
+    np.cumsum(lengths[:-1], out=starts[1:])
+    return starts
 
 
 def _shape_checked(trace: object, name: str,
@@ -278,12 +433,8 @@ def _any_length(trace: Mapping[Any, Any], name: str) -> int:
     raise TraceError("empty trace: no 1-D columns to tell its length", file=name)
 
 
-def _stack(arrays: Sequence[np.ndarray]) -> FloatArray:
-    """Equal-length columns of any numeric dtype as one float64 (n, T) block."""
-    return np.asarray(arrays, dtype=np.float64).reshape(len(arrays), -1)
-
-
-def _from_columns(columns: Mapping[Any, Any], signals: Mapping[str, SignalType]) -> tuple[int, list[Batch]]:
+def _from_columns(columns: Mapping[Any, Any],
+                  signals: Mapping[str, SignalType]) -> tuple[int, Iterator[Batch]]:
     needed = sorted(signals)
     name = "batch"
     arrays: dict[str, FloatArray] = {}
@@ -317,18 +468,37 @@ def _from_columns(columns: Mapping[Any, Any], signals: Mapping[str, SignalType])
         if lengths[k] < 1:
             raise TraceError(f"empty trace: length {lengths[k]}", file=names[k])
         raise TraceError(f"length {lengths[k]} exceeds the {width} columns", file=names[k], signal=LENGTHS)
-    rows = np.arange(n, dtype=np.int64)
+    return n, _column_batches(arrays, lengths, width, names, signals)
+
+
+def _column_batches(arrays: Mapping[str, FloatArray], lengths: IntArray, width: int, names: Sequence[str],
+                    signals: Mapping[str, SignalType]) -> Iterator[Batch]:
+    """Padded columns validated and batched in slices of rows (see ``collect``)."""
+    held, scratch = _Held(), _Scratch()
+    step = max(1, _COLUMN_SLICE_SAMPLES // max(width, 1))
+    for start in range(0, len(lengths), step):
+        part = slice(start, start + step)
+        columns = {signal: values[part] for signal, values in arrays.items()}
+        yield from _handed_over(_column_slice(columns, lengths[part], start, width, names, signals, held,
+                                              scratch))
+    yield from _handed_over(held.rest())
+
+
+def _column_slice(columns: Mapping[str, FloatArray], lengths: IntArray, start: int, width: int,
+                  names: Sequence[str], signals: Mapping[str, SignalType], held: _Held,
+                  scratch: _Scratch) -> list[Batch]:
+    # Row k's samples start at k * width of a flattened slice; the padding after them repeats the
+    # row's last sample, so a whole flattened column is checked without a mask: its first bad value
+    # is never padding.
+    layout = _Layout(np.arange(len(lengths), dtype=np.int64) * width, lengths,
+                     np.arange(start, start + len(lengths), dtype=np.int64), names)
+    flat = {signal: _edge_padded(values, lengths).reshape(-1) for signal, values in columns.items()}
     problems = _Earliest()
-    block: dict[str, FloatArray] = {}
-    for signal in needed:
-        values = _edge_padded(arrays[signal], lengths)
-        _check_values(values, signals[signal], signal, names, rows, problems)
-        block[signal] = values
-    periods = np.ones(n)
-    if TIME in arrays:
-        periods = _periods(arrays[TIME], lengths, names, rows, problems)
+    for signal in sorted(signals):
+        _check_values(flat[signal], signals[signal], signal, layout, problems)
+    periods = _periods(flat.pop(TIME), layout, problems, scratch) if TIME in flat else np.ones(len(lengths))
     problems.raise_first()
-    return n, _assemble([(rows, block)], lengths, periods, needed, names)
+    return held.batches(flat, layout, periods)
 
 
 def _lengths(value: object, name: str) -> IntArray:
@@ -350,17 +520,38 @@ def _edge_padded(values: FloatArray, lengths: IntArray) -> FloatArray:
     return np.where(np.arange(width) < lengths[:, None], values, last[:, None])
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class _Layout:
+    """Where traces lie in flat columns: trace ``rows[i]`` (a position in the caller's collection,
+    called ``names[rows[i]]``) holds samples ``starts[i] .. starts[i] + lengths[i] - 1``. Starts
+    increase with the caller's order, so a column's first bad sample is in the earliest bad trace."""
+
+    starts: IntArray
+    lengths: IntArray
+    rows: IntArray
+    names: Sequence[str]
+
+    def error(self, index: int, message: str, *, signal: str, offset: int = 0,
+              hint: str | None = None) -> tuple[int, TraceError]:
+        """The caller's row of flat sample ``index`` and an error naming that trace and sample."""
+        position = int(np.searchsorted(self.starts, index, side="right")) - 1
+        row = int(self.rows[position])
+        return row, TraceError(message, file=self.names[row], signal=signal,
+                               sample=index - int(self.starts[position]) + offset, hint=hint)
+
+
 class _Earliest:
-    """The problem found in the earliest trace of the caller's order, across blocks checked apart
-    (on a tie, the first one found)."""
+    """The problem found in the earliest trace of the caller's order, across checks made apart
+    (on a tie, the first one found): a ``TraceError``, or a ``TypeError`` for a trace that is not a
+    mapping."""
 
     __slots__ = ("error", "row")
 
     def __init__(self) -> None:
         self.row = -1
-        self.error: TraceError | None = None
+        self.error: TraceError | TypeError | None = None
 
-    def add(self, row: int, error: TraceError) -> None:
+    def add(self, row: int, error: TraceError | TypeError) -> None:
         if self.error is None or row < self.row:
             self.row, self.error = row, error
 
@@ -369,154 +560,212 @@ class _Earliest:
             raise self.error
 
 
-def _first_bad(bad: BoolArray, rows: IntArray) -> tuple[int, int] | None:
-    """(row position, sample) of the first offending sample in the earliest trace."""
-    hit = bad.any(axis=1)
-    if not hit.any():
-        return None
-    candidates = np.flatnonzero(hit)
-    position = int(candidates[np.argmin(rows[candidates])])
-    return position, int(np.argmax(bad[position]))
+def _first(bad: BoolArray) -> int | None:
+    """The index of the first True, or None."""
+    index = int(np.argmax(bad)) if bad.size else 0
+    return index if bad.size and bad[index] else None
 
 
-def _check_values(values: FloatArray, kind: SignalType, signal: str, names: Sequence[str], rows: IntArray,
+def _check_values(values: FloatArray, kind: SignalType, signal: str, layout: _Layout,
                   problems: _Earliest) -> None:
-    # Padding repeats a valid sample (see _edge_padded), so whole blocks are checked without a mask.
-    checks: list[tuple[BoolArray, str]] = [(np.isnan(values), "NaN value")]
+    if not values.size:
+        return
+    # min is NaN if and only if some value is: a float signal is checked with one pass and no mask.
+    checks: list[tuple[BoolArray, str]] = [] if kind == "float" and not np.isnan(values.min()) else [
+        (np.isnan(values), "NaN value")]
     if kind == "int":
         checks.append((~np.isfinite(values) | (values != np.floor(values)), "int signal has value {v}"))
     elif kind == "bool":
         checks.append(((values != 0) & (values != 1),
                        "bool signal has value {v}, expected 0/1 or true/false"))
     for bad, message in checks:
-        found = _first_bad(bad, rows)
-        if found is not None:
-            position, sample = found
-            row = int(rows[position])
-            problems.add(row, TraceError(message.format(v=f"{values[position, sample]:g}"), file=names[row],
-                                         signal=signal, sample=sample))
+        index = _first(bad)
+        if index is not None:
+            problems.add(*layout.error(index, message.format(v=f"{values[index]:g}"), signal=signal))
 
 
-def _periods(stamps: FloatArray, lengths: IntArray, names: Sequence[str], rows: IntArray,
-             problems: _Earliest) -> FloatArray:
-    """Each row's sampling period from its time column (NaN for one-sample rows, which have none).
-    The steps must be uniform: within 1% of the row's median step, so that a bad step is blamed on
-    itself and not on its neighbours."""
-    width = stamps.shape[1]
-    valid = np.arange(width) < lengths[:, None]
-
-    def report(bad: BoolArray, message: Callable[[int, int], str], *, offset: int = 0,
-               hint: str | None = None) -> None:
-        found = _first_bad(bad, rows)
-        if found is not None:
-            position, sample = found
-            row = int(rows[position])
-            problems.add(row, TraceError(message(position, sample), file=names[row], signal=TIME,
-                                         sample=sample + offset, hint=hint))
-
-    report(~np.isfinite(stamps) & valid, lambda p, s: f"time is {stamps[p, s]:g}")
-    if width < 2:
-        return np.full(len(lengths), math.nan)
-    steps = np.diff(stamps, axis=1)
-    valid_steps = np.arange(width - 1) < (lengths - 1)[:, None]
-    report((steps <= 0) & valid_steps,
-           lambda p, s: f"time does not increase: {stamps[p, s + 1]:g} after {stamps[p, s]:g}", offset=1)
-    full = bool(np.all(lengths == width))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        # Fast path: if the widest and narrowest steps of a row are within 1% of each other, so are
-        # all its steps of its median; the median is computed only for rows that fail this.
-        if full:
-            smallest, largest = steps.min(axis=1), steps.max(axis=1)
-        else:
-            smallest = np.where(valid_steps, steps, np.inf).min(axis=1)
-            largest = np.where(valid_steps, steps, -np.inf).max(axis=1)
-        suspect = np.flatnonzero((largest - smallest > UNIFORM_TOLERANCE * smallest) & (lengths > 1))
-        mean = (stamps[np.arange(len(lengths)), lengths - 1] - stamps[:, 0]) / (lengths - 1)
-    if suspect.size:
-        typical = np.array([np.median(steps[k, : lengths[k] - 1]) for k in suspect])
-        uneven = (np.abs(steps[suspect] - typical[:, None]) > UNIFORM_TOLERANCE * typical[:, None])
-        suspect_rows = rows[suspect]
-        found = _first_bad(uneven & valid_steps[suspect], suspect_rows)
-        if found is not None:
-            position, sample = found
-            row = int(suspect_rows[position])
-            problems.add(row, TraceError(
-                f"non-uniform time: step {steps[suspect[position], sample]:g} before this sample, but the "
-                f"typical step is {typical[position]:g}", file=names[row], signal=TIME, sample=sample + 1,
+def _periods(stamps: FloatArray, layout: _Layout, problems: _Earliest, scratch: _Scratch) -> FloatArray:
+    """Each trace's sampling period from its time column (NaN for one-sample traces, which have
+    none), vectorised over traces laid out flat. The steps must be uniform: within 1% of the trace's
+    median step, so that a bad step is blamed on itself and not on its neighbours."""
+    starts, lengths = layout.starts, layout.lengths
+    periods = np.full(len(lengths), math.nan)
+    every = bool(lengths.min() > 1)  # the usual case, with fewer steps below
+    timed = np.arange(len(lengths)) if every else np.flatnonzero(lengths > 1)
+    # Traces that may hold a non-finite time: one-sample traces whose time is, and traces with a
+    # non-finite step (every step next to an infinite or NaN time is one). Only those are searched.
+    suspicious: list[IntArray] = []
+    if not every:
+        single = np.flatnonzero(lengths == 1)
+        suspicious.append(single[~np.isfinite(stamps[starts[single]])])
+    if timed.size:
+        with np.errstate(invalid="ignore", over="ignore"):
+            steps = np.subtract(stamps[1:], stamps[:-1], out=scratch.get("steps", len(stamps) - 1))
+        first = starts if every else starts[timed]
+        last = first + (lengths if every else lengths[timed]) - 1
+        # reduceat reduces from each index to the next: with the indices [first_0, last_0, first_1,
+        # ...] every even entry covers one trace's steps (first_k up to last_k - 1) and every odd
+        # entry the step between two traces, which is dropped (as is an index past the last step).
+        bounds = np.empty(2 * len(first), dtype=np.int64)
+        bounds[0::2], bounds[1::2] = first, last
+        bounds = bounds[:-1] if bounds[-1] == len(steps) else bounds
+        smallest = np.minimum.reduceat(steps, bounds)[::2]
+        largest = np.maximum.reduceat(steps, bounds)[::2]
+        with np.errstate(invalid="ignore", over="ignore"):
+            spread = largest - smallest  # finite if both are (or the trace is looked at in vain)
+        finite = np.isfinite(spread)
+        if not finite.all():
+            suspicious.append(timed[~finite])
+    if suspicious and any(part.size for part in suspicious):
+        for position in np.sort(np.concatenate(suspicious)).tolist():
+            own = stamps[starts[position]: starts[position] + lengths[position]]
+            index = _first(~np.isfinite(own))
+            if index is not None:
+                problems.add(*layout.error(int(starts[position]) + index, f"time is {own[index]:g}",
+                                           signal=TIME))
+                break
+    if not timed.size:
+        return periods
+    with np.errstate(invalid="ignore"):
+        # A trace with a non-finite time (reported above, before anything else about it) has NaN
+        # steps, which these comparisons treat as neither decreasing nor uneven.
+        decreasing = smallest <= 0
+        # If a trace's widest and narrowest steps are within 1% of each other, so are all its steps
+        # of its median; the median is computed only for traces that fail this.
+        spreading = spread > UNIFORM_TOLERANCE * smallest
+    if decreasing.any():
+        position = int(np.argmax(decreasing))
+        start = int(first[position])
+        at = start + int(np.argmax(steps[start: int(last[position])] <= 0))
+        problems.add(*layout.error(at, f"time does not increase: {stamps[at + 1]:g} after {stamps[at]:g}",
+                                   signal=TIME, offset=1))
+    for position in np.flatnonzero(spreading).tolist() if spreading.any() else ():
+        own = steps[int(first[position]): int(last[position])]
+        with np.errstate(invalid="ignore"):  # infinite steps come from infinite times, reported above
+            typical = float(np.median(own))
+            uneven = _first(np.abs(own - typical) > UNIFORM_TOLERANCE * typical)
+        if uneven is not None:
+            at = int(first[position]) + uneven
+            problems.add(*layout.error(
+                at, f"non-uniform time: step {steps[at]:g} before this sample, but the typical step is "
+                    f"{typical:g}", signal=TIME, offset=1,
                 hint="monitors need uniform sampling; resample the trace or drop the time column"))
-    mean = np.where(lengths > 1, mean, np.nan)
-    snapped = {p: snap_period(p) for p in set(mean[lengths > 1].tolist()) if p > 0}
-    return np.array([snapped.get(p, math.nan) for p in mean.tolist()])
+            break
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        mean = (stamps[last] - stamps[first]) / (last - first)
+    # One snap per distinct period, not per trace.
+    distinct, inverse = _distinct(mean)
+    snapped = np.array([snap_period(p) if p > 0 else math.nan for p in distinct.tolist()])
+    periods[timed] = snapped[inverse]
+    return periods
 
 
 def snap_period(period: float) -> float:
     """The round value a period estimated from a time column stands for: 0.05 for 0.0500000001, 1/30
-    for 0.0333333. Returns ``period`` itself when no round value is within 1e-4 of it."""
-    # Whole-number rates first: 1/30 rounded to five decimals is also close to 0.03333.
-    rate = round(1 / period)
-    if rate >= 1 and abs(1 / rate - period) <= _SNAP_TOLERANCE * period:
-        return 1 / rate
-    for decimals in range(7):
-        candidate = round(period, decimals)
-        if candidate > 0 and abs(candidate - period) <= _SNAP_TOLERANCE * period:
+    for 0.0333333. Returns ``period`` itself when no round value is within 1e-4 of it.
+
+    Idempotent: a round value is taken only if it is its own snap, so re-estimating the period of a
+    trace written with a snapped period gives the same period (200.125 would otherwise go to 200.12,
+    and that to 200.1)."""
+    for candidate in _round_values(period):
+        if next(_round_values(candidate), None) == candidate:
             return candidate
     return period
 
 
-def _assemble(blocks: Sequence[tuple[IntArray, dict[str, FloatArray]]], lengths: IntArray,
-              periods: FloatArray, needed: Sequence[str], names: Sequence[str]) -> list[Batch]:
-    """Regroups validated blocks (each of one padded width) into batches of one period, merging
-    widths within a factor of two so that padding at most doubles the work, in chunks of bounded
-    size."""
-    periods = _settle(periods)
-    pieces: dict[float, list[tuple[int, IntArray, dict[str, FloatArray]]]] = defaultdict(list)
-    for rows, block in blocks:
-        for period in np.unique(periods[rows]):
-            select = periods[rows] == period
-            sub_rows = rows[select]
-            width = int(lengths[sub_rows].max())
-            pieces[float(period)].append((width, sub_rows, {s: v[select] for s, v in block.items()}))
+def _round_values(period: float) -> Iterator[float]:
+    """The round values within 1e-4 of ``period``, roundest first: whole-number rates (1/30 rounded
+    to five decimals is also close to 0.03333), then the fewest decimals."""
+    rate = round(1 / period)
+    if rate >= 1 and abs(1 / rate - period) <= _SNAP_TOLERANCE * period:
+        yield 1 / rate
+    for decimals in range(7):
+        candidate = round(period, decimals)
+        if candidate > 0 and abs(candidate - period) <= _SNAP_TOLERANCE * period:
+            yield candidate
+
+
+class _Held:
+    """Batches slices as they are validated, except for one-sample traces with a time column, which
+    have no period of their own: those are held back and batched last, with the most common period
+    of all the other traces (a one-sample trace's verdicts do not depend on it), or 1."""
+
+    __slots__ = ("known", "layouts", "values")
+
+    def __init__(self) -> None:
+        self.known: list[FloatArray] = []  # the periods of the other traces, slice by slice
+        self.values: list[dict[str, FloatArray]] = []
+        self.layouts: list[_Layout] = []
+
+    def batches(self, values: Mapping[str, FloatArray], layout: _Layout, periods: FloatArray) -> list[Batch]:
+        unknown = np.isnan(periods)
+        if not unknown.any():
+            self.known.append(periods)
+            return _assemble(values, layout, periods)
+        held, rest = np.flatnonzero(unknown), np.flatnonzero(~unknown)
+        self.known.append(periods[rest])
+        self.values.append({signal: column[layout.starts[held]] for signal, column in values.items()})
+        self.layouts.append(_Layout(np.arange(len(held), dtype=np.int64), layout.lengths[held],
+                                    layout.rows[held], layout.names))
+        return _assemble(values, _Layout(layout.starts[rest], layout.lengths[rest], layout.rows[rest],
+                                         layout.names), periods[rest])
+
+    def rest(self) -> list[Batch]:
+        if not self.layouts:
+            return []
+        # Counted in the traces' order, so that a tie goes to the period seen first.
+        counts = Counter(np.concatenate(self.known).tolist())
+        period = counts.most_common(1)[0][0] if counts else 1.0
+        count = sum(len(layout.rows) for layout in self.layouts)
+        values = {signal: np.concatenate([v[signal] for v in self.values]) for signal in self.values[0]}
+        layout = _Layout(np.arange(count, dtype=np.int64), np.ones(count, dtype=np.int64),
+                         np.concatenate([layout.rows for layout in self.layouts]), self.layouts[0].names)
+        return _assemble(values, layout, np.full(count, period))
+
+
+def _distinct(values: FloatArray) -> tuple[FloatArray, npt.NDArray[np.intp]]:
+    """``np.unique(values, return_inverse=True)``, without its sort in the usual case of one value."""
+    if values.size and values.min() == values.max():
+        return values[:1], np.zeros(len(values), dtype=np.intp)
+    distinct, inverse = np.unique(values, return_inverse=True)
+    return distinct, inverse
+
+
+def _assemble(values: Mapping[str, FloatArray], layout: _Layout, periods: FloatArray) -> list[Batch]:
+    """Validated flat columns as padded batches of one period each: traces sorted by length, each
+    batch's widest trace at most twice as long as its shortest, so that padding at most doubles the
+    work. Padding repeats each trace's last sample."""
+    lengths = layout.lengths
+    count = len(lengths)
+    if not count:
+        return []
+    width = int(lengths.max())
+    if int(lengths.min()) == width and periods.min() == periods.max() \
+            and all(v.size == count * width for v in values.values()):
+        # The usual case: traces of one length and period, laid out one after another (so they are
+        # consecutive rows of the caller's), and the flat columns are the batch.
+        first = int(layout.rows[0])
+        return [Batch({signal: v.reshape(count, width) for signal, v in values.items()}, lengths, layout.rows,
+                      float(periods[0]), tuple(layout.names[first: first + count]))]
     batches: list[Batch] = []
-    for period, group in pieces.items():
-        group.sort(key=lambda piece: piece[0])
-        while group:
-            # The narrowest piece left and every piece at most twice as wide.
-            take = next((k for k, piece in enumerate(group) if piece[0] > 2 * group[0][0]), len(group))
-            chosen, group = group[:take], group[take:]
-            width = chosen[-1][0]
-            rows = np.concatenate([r for _, r, _ in chosen])
-            merged = {signal: _pad_concat([b[signal] for _, _, b in chosen], width) for signal in needed}
-            step = max(1, _CHUNK_SAMPLES // width)
-            for start in range(0, len(rows), step):
-                part = slice(start, start + step)
-                batches.append(Batch({s: v[part] for s, v in merged.items()}, lengths[rows[part]],
-                                     rows[part], period, tuple(names[k] for k in rows[part].tolist())))
+    distinct, inverse = _distinct(periods)
+    for k, period in enumerate(distinct.tolist()):
+        members = np.arange(count) if len(distinct) == 1 else np.flatnonzero(inverse == k)
+        members = members[np.argsort(lengths[members], kind="stable")]
+        sorted_lengths = lengths[members]
+        lo = 0
+        while lo < len(members):
+            hi = int(np.searchsorted(sorted_lengths, 2 * sorted_lengths[lo], side="right"))
+            group = members[lo:hi]
+            width = int(sorted_lengths[hi - 1])
+            # Each row's samples, its last one repeated up to the width.
+            take = layout.starts[group][:, None] + np.minimum(np.arange(width), lengths[group][:, None] - 1)
+            block = {signal: v[take] for signal, v in values.items()}
+            rows = layout.rows[group]
+            batches.append(Batch(block, lengths[group], rows, float(period),
+                                 tuple(layout.names[row] for row in rows.tolist())))
+            lo = hi
     return batches
-
-
-def _settle(periods: FloatArray) -> FloatArray:
-    """Gives one-sample traces with a time column, which have no period of their own, the most common
-    period of the others (a one-sample trace's verdicts do not depend on it), or 1."""
-    unknown = np.isnan(periods)
-    if not unknown.any():
-        return periods
-    counts = Counter(periods[~unknown].tolist())
-    fallback = counts.most_common(1)[0][0] if counts else 1.0
-    return np.where(unknown, fallback, periods)
-
-
-def _pad_concat(parts: Sequence[FloatArray], width: int) -> FloatArray:
-    if len(parts) == 1 and parts[0].shape[1] == width:
-        return parts[0]
-    out = np.empty((sum(len(p) for p in parts), width))
-    start = 0
-    for part in parts:
-        part = part[:, :width]
-        stop = start + len(part)
-        out[start:stop, : part.shape[1]] = part
-        out[start:stop, part.shape[1]:] = part[:, -1:]
-        start = stop
-    return out
 
 
 # --------------------------------------------------------------------------------------------------

@@ -312,6 +312,11 @@ def configure_experiment(parser: argparse.ArgumentParser) -> Callable[[argparse.
     )
     add("--run-dir", help="run directory (default: runs/<expert>-<maneuver>[-quick]-<config hash>)")
     add("--no-progress", action="store_true", help="no progress bars")
+    add(
+        "--report-only",
+        action="store_true",
+        help="run nothing: write the report of the seeds finished so far (e.g. while the run goes on)",
+    )
     return _run
 
 
@@ -392,6 +397,7 @@ def _run(args: argparse.Namespace) -> int:
             workers=args.workers,
             progress=False if args.no_progress else None,
             log=sys.stderr,
+            report_only=args.report_only,
         )
     except ConfigError as exc:
         return _fail(str(exc))

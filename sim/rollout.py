@@ -250,8 +250,10 @@ def rollout(
     run = _Run(
         conditions, seed=seed, steer_expert=steer_expert, action_noise=action_noise, max_steps=max_steps
     )
+    obs = np.empty(OBS_DIM)  # the policy's own copy: one that edits its input cannot touch the record
     while True:
-        throttle, brake, steer = _policy_actions(controller, run.observe(), (3,)).tolist()
+        obs[:] = run.observe()
+        throttle, brake, steer = _policy_actions(controller, obs, (3,)).tolist()
         if not run.advance(throttle, brake, steer):
             return run.episode()
 

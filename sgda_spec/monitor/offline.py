@@ -23,6 +23,7 @@ as ``run`` bit for bit, because windows select values and never round.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -100,18 +101,85 @@ def run(program: Program, signals: Mapping[str, npt.ArrayLike], lengths: npt.Arr
 def run_at_zero(program: Program, signals: Mapping[str, npt.ArrayLike],
                 lengths: npt.ArrayLike) -> tuple[FloatArray, BoolArray]:
     """``(N, n_outputs)`` robustness and verdict at t = 0 only, identical to ``run``'s column 0.
-    Only the samples that windows reaching t = 0 read are computed."""
+    Only the samples that windows reaching t = 0 read are computed, and an ``always`` or
+    ``eventually`` of a comparison between a signal and a constant is one min or max per row."""
     batch = _Batch.of(program, signals, lengths)
-    spans = _demand(program.ops, program.outputs, 1, batch.t)
     shape = (batch.n, len(program.outputs))
     robustness = np.empty(shape, dtype=np.float64)
     satisfied = np.empty(shape, dtype=np.bool_)
+    general: list[int] = []
+    with np.errstate(all="ignore"):  # as in _evaluate: IEEE results, no warnings
+        for column, i in enumerate(program.outputs):
+            shortcut = _extreme_at_zero(program.ops, i, batch)
+            if shortcut is None:
+                general.append(column)
+            else:
+                robustness[:, column], satisfied[:, column] = shortcut
+    if not general:
+        return robustness, satisfied
+    spans = _demand(program.ops, [program.outputs[c] for c in general], 1, batch.t)
     for rows, chunk in batch.chunks(_widest(spans)):
         values = _evaluate(program, chunk, spans)
-        for column, i in enumerate(program.outputs):
+        for column in general:
+            i = program.outputs[column]
             robustness[rows, column] = values.rob[i][:, 0]
             satisfied[rows, column] = values.sat[i][:, 0]
     return robustness, satisfied
+
+
+def _extreme_at_zero(ops: Sequence[Op], i: int, batch: _Batch) -> tuple[FloatArray, BoolArray] | None:
+    """Op ``i`` at t = 0 if it is ``always`` or ``eventually`` (any interval) of a possibly negated
+    comparison ``<, <=, >, >=`` between a signal and a finite constant; else None.
+
+    Such a comparison is monotone in the signal, robustness and verdict alike, and so is its
+    rounded robustness (``fl(x - c)`` never decreases as ``x`` grows), so the window's min (max)
+    is the comparison at the window's smallest or largest signal value: bit for bit what the
+    general evaluation gives, for one reduction per row instead of a pass per op. NaN in the window
+    (never in validated traces) would break that for the verdict: then None, and the general path
+    decides."""
+    window = ops[i]
+    if not isinstance(window, Window) or window.op not in ("always", "eventually"):
+        return None
+    negations, j = 0, window.operand
+    while isinstance(negated := ops[j], Negation):
+        negations, j = negations + 1, negated.operand
+    predicate = ops[j]
+    if not isinstance(predicate, Predicate) or predicate.op in ("==", "!="):
+        return None
+    left, right = ops[predicate.left], ops[predicate.right]
+    if isinstance(left, Load) and isinstance(right, Const):
+        signal, constant, rising = left.name, right.value, predicate.op in (">", ">=")
+    elif isinstance(left, Const) and isinstance(right, Load):
+        signal, constant, rising = right.name, left.value, predicate.op in ("<", "<=")
+    else:
+        return None
+    if not math.isfinite(constant):
+        return None
+    rising ^= negations % 2 == 1
+    always = window.op == "always"
+    start = window.lo
+    stop = batch.t if window.hi is None else min(batch.t, window.hi + 1)
+    if start >= stop:  # every window is empty
+        return np.full(batch.n, _INF if always else -_INF), np.full(batch.n, always)
+    # always keeps the lowest robustness: at the lowest signal value if the comparison rises with it.
+    reduce = np.minimum if always == rising else np.maximum
+    values = batch.columns[signal][:, start:stop]
+    # A window that starts past a trace's end reduces to the reduction's identity, +inf for min and
+    # -inf for max, at which the comparison with a finite constant gives the empty window's value
+    # (+inf and true for always, -inf and false for eventually).
+    invalid = batch.invalid(start, stop)
+    if invalid is None:
+        extreme = reduce.reduce(values, axis=1)
+    else:
+        extreme = reduce.reduce(values, axis=1, where=~invalid,
+                                initial=_INF if reduce is np.minimum else -_INF)
+    if np.isnan(extreme).any():
+        return None
+    a, b = (extreme, constant) if isinstance(left, Load) else (constant, extreme)
+    rob, sat = _predicate(predicate.op, a, b, (batch.n,))
+    for _ in range(negations):
+        rob, sat = np.negative(rob), np.logical_not(sat)
+    return rob, sat
 
 
 def _chosen(program: Program, outputs: Sequence[int] | None) -> list[int]:
@@ -352,7 +420,7 @@ _COMPARE = {"<": np.less, "<=": np.less_equal, ">": np.greater, ">=": np.greater
             "!=": np.not_equal}
 
 
-def _predicate(kind: str, left: _Value, right: _Value, shape: tuple[int, int]) -> tuple[_Array, _Array]:
+def _predicate(kind: str, left: _Value, right: _Value, shape: tuple[int, ...]) -> tuple[_Array, _Array]:
     if kind in (">=", ">"):
         rob = np.subtract(left, right)
     elif kind in ("<=", "<"):

@@ -73,7 +73,6 @@ from sgda_spec.monitor.program import (
     Truth,
     Until,
     Window,
-    _horizons,
 )
 from sgda_spec.traces import UNIFORM_TOLERANCE
 
@@ -828,7 +827,7 @@ class _Engine:
             _check_output(program, k)
         self.program = program
         ops = program.ops
-        self.horizons = _horizons(ops)
+        self.horizons = program.horizons
         self.R: list[float] = []
         self.B: list[bool] = []
         self.nodes: list[_Node] = []

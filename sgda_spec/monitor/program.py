@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from sgda_spec import ast
 from sgda_spec.errors import SpecValueError
@@ -123,6 +123,12 @@ class Program:
     ops: tuple[Op, ...]
     outputs: tuple[int, ...]
     period: float
+    #: Samples of look-ahead each op needs (None if unbounded), indexed like ``ops``: an op's value
+    #: at time t is determined once the inputs up to t + horizon are known. Computed from ``ops``.
+    horizons: tuple[int | None, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "horizons", future_horizons(self.ops))
 
     @property
     def signals(self) -> tuple[str, ...]:
@@ -131,18 +137,19 @@ class Program:
     def future_horizon(self, index: int | None = None) -> int | None:
         """Samples of look-ahead each output needs (None if unbounded): the delay of an online
         monitor. With ``index`` None, the maximum over all outputs."""
-        horizons = _horizons(self.ops)
         chosen = self.outputs if index is None else (self.outputs[index],)
         result = 0
         for i in chosen:
-            h = horizons[i]
+            h = self.horizons[i]
             if h is None:
                 return None
             result = max(result, h)
         return result
 
 
-def _horizons(ops: Sequence[Op]) -> list[int | None]:
+def future_horizons(ops: Sequence[Op]) -> tuple[int | None, ...]:
+    """The future horizon of every op of a program in op order (operands before their users), in
+    samples; None for an op that looks unboundedly far ahead."""
     out: list[int | None] = []
     for op in ops:
         match op:
@@ -170,7 +177,7 @@ def _horizons(ops: Sequence[Op]) -> list[int | None]:
                 for a in args:
                     h = _max_or_none(h, out[a])
         out.append(h)
-    return out
+    return tuple(out)
 
 
 def _max_or_none(a: int | None, b: int | None) -> int | None:

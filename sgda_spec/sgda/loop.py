@@ -291,7 +291,7 @@ def _composition(cells: np.ndarray, n_cells: int) -> list[int]:
 # Jobs. Each takes a picklable context, writes its results atomically and returns a small summary.
 
 
-def job_initial(ctx: _Context, seed: int) -> dict[str, Any]:
+def job_initial(ctx: _Context, seed: int) -> None:
     """The seed's initial data set (expert demonstrations from the prior) and the learner trained on it."""
     env, spec = ctx.problem.environment(), ctx.problem.specification()
     n_cells = cell_count(spec)
@@ -319,7 +319,6 @@ def job_initial(ctx: _Context, seed: int) -> dict[str, Any]:
                 "timings": timer.seconds,
             },
         )
-    return {"timings": timer.seconds}
 
 
 def _load_round(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
@@ -453,7 +452,7 @@ def _arm_round(
     )
 
 
-def job_arm(ctx: _Context, seed: int, method: str) -> dict[str, Any]:
+def job_arm(ctx: _Context, seed: int, method: str) -> None:
     """All aggregation rounds of one method, resuming after the last completed round."""
     env, spec = ctx.problem.environment(), ctx.problem.specification()
     initial = _initial_dir(ctx, seed)
@@ -472,13 +471,12 @@ def job_arm(ctx: _Context, seed: int, method: str) -> dict[str, Any]:
                 np.array(state["expert_cells"], dtype=np.int64),
                 np.array(state["learner_cells"], dtype=np.int64),
             )
-    return {}
 
 
 # Test set ------------------------------------------------------------------------------------------
 
 
-def job_test_chunk(ctx: _Context, index: int) -> dict[str, Any]:
+def job_test_chunk(ctx: _Context, index: int) -> None:
     """One chunk of prior draws for the test set, driven by the unperturbed expert."""
     env, spec = ctx.problem.environment(), ctx.problem.specification()
     timer = _Timer()
@@ -494,7 +492,6 @@ def job_test_chunk(ctx: _Context, index: int) -> dict[str, Any]:
     store.write_json(
         summary, {"conditions": conditions, "seeds": seeds, "cells": outcomes.cells, "timings": timer.seconds}
     )
-    return {"timings": timer.seconds}
 
 
 def test_selection(cells: np.ndarray, *, size: int, min_per_cell: int, n_cells: int) -> np.ndarray:
@@ -515,7 +512,7 @@ def _test_complete(cells: np.ndarray, config: ExperimentConfig, n_cells: int) ->
     return cells.size >= config.test_episodes and bool(np.all(counts >= config.test_min_per_cell))
 
 
-def job_test_assemble(ctx: _Context, chunks: int) -> dict[str, Any]:
+def job_test_assemble(ctx: _Context, chunks: int) -> None:
     """The test set from the first ``chunks`` chunks; frees the chunks' episode payloads afterwards."""
     spec = ctx.problem.specification()
     n_cells = cell_count(spec)
@@ -569,13 +566,12 @@ def job_test_assemble(ctx: _Context, chunks: int) -> dict[str, Any]:
     )
     for payload in _test_dir(ctx).glob("chunk*.npz"):
         payload.unlink()
-    return {}
 
 
 # Evaluation ----------------------------------------------------------------------------------------
 
 
-def job_evaluate(ctx: _Context, seed: int, learner: str) -> dict[str, Any]:
+def job_evaluate(ctx: _Context, seed: int, learner: str) -> None:
     """A learner against the expert on the test set: outcome matching, DTW, L1, confusion."""
     env, spec = ctx.problem.environment(), ctx.problem.specification()
     n_cells = cell_count(spec)
@@ -609,7 +605,6 @@ def job_evaluate(ctx: _Context, seed: int, learner: str) -> dict[str, Any]:
         "timings": timer.seconds,
     }
     store.write_json(_eval_path(ctx, seed, learner), result)
-    return {"timings": timer.seconds}
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -621,9 +616,12 @@ _ARM_COST = ("sgda", "single-spec", "ind-props", "uniform")
 
 @dataclass(frozen=True)
 class Job:
+    """A unit of work. Jobs start in priority order, seed by seed (so the first seeds' results are
+    complete early): a seed's initial data set, the test set, its arms longest first, its evaluations."""
+
     key: str
-    priority: tuple[int, int]
-    function: Callable[..., dict[str, Any]]
+    priority: tuple[int, int, int]
+    function: Callable[..., None]
     args: tuple[Any, ...]
 
 
@@ -669,12 +667,12 @@ class Planner:
             np.concatenate([self.chunk_cells[i] for i in range(prefix)]) if prefix else np.zeros(0, np.int64)
         )
         if prefix and _test_complete(cells, self.ctx.config, self.n_cells):
-            return [Job("test:assemble", (2, 0), job_test_assemble, (self.ctx, prefix))]
+            return [Job("test:assemble", (0, 1, -1), job_test_assemble, (self.ctx, prefix))]
         needed = max(
             math.ceil(self.ctx.config.test_episodes / self.ctx.config.test_chunk), prefix + self.lookahead
         )
         return [
-            Job(f"test:chunk:{i}", (2, i), job_test_chunk, (self.ctx, i))
+            Job(f"test:chunk:{i}", (0, 1, i), job_test_chunk, (self.ctx, i))
             for i in range(min(needed, self.max_chunks))
             if i not in self.chunk_cells and f"test:chunk:{i}" not in self.started
         ]
@@ -684,20 +682,19 @@ class Planner:
         jobs = self._test_jobs()
         for s, seed in enumerate(config.seeds):
             if f"initial:{seed}" not in self.done:
-                jobs.append(Job(f"initial:{seed}", (0, s), job_initial, (self.ctx, seed)))
+                jobs.append(Job(f"initial:{seed}", (s, 0, 0), job_initial, (self.ctx, seed)))
                 continue
             for method in config.methods:
                 key = f"arm:{seed}:{method}"
                 if key not in self.done:
                     # Longest first: the Bayesian-optimisation arms, then the cross-entropy one, then uniform.
-                    order = _ARM_COST.index(method) * len(config.seeds) + s
-                    jobs.append(Job(key, (1, order), job_arm, (self.ctx, seed, method)))
+                    jobs.append(Job(key, (s, 2, _ARM_COST.index(method)), job_arm, (self.ctx, seed, method)))
             if not self.test_done:
                 continue
             for j, learner in enumerate((INITIAL, *config.methods)):
                 key = f"eval:{seed}:{learner}"
                 if key not in self.done and (learner == INITIAL or f"arm:{seed}:{learner}" in self.done):
-                    jobs.append(Job(key, (3, s * 8 + j), job_evaluate, (self.ctx, seed, learner)))
+                    jobs.append(Job(key, (s, 3, j), job_evaluate, (self.ctx, seed, learner)))
         return sorted((j for j in jobs if j.key not in self.started), key=lambda j: j.priority)
 
     def start(self, job: Job) -> None:
@@ -712,6 +709,11 @@ class Planner:
             )
         elif job.key == "test:assemble":
             self.test_done = True
+
+    def evaluated_seeds(self) -> list[int]:
+        """The seeds whose every learner has been evaluated."""
+        learners = (INITIAL, *self.ctx.config.methods)
+        return [s for s in self.ctx.config.seeds if all(f"eval:{s}:{m}" in self.done for m in learners)]
 
     @property
     def finished(self) -> bool:

@@ -94,28 +94,6 @@ class Outcomes:
     def __len__(self) -> int:
         return int(self.cells.shape[0])
 
-    def take(self, indices: Sequence[int] | np.ndarray) -> Outcomes:
-        index = np.asarray(indices, dtype=np.int64)
-        return Outcomes(
-            self.robustness[index],
-            self.satisfied[index],
-            self.always[index],
-            self.cells[index],
-            self.cell_robustness[index],
-        )
-
-    @staticmethod
-    def concatenate(parts: Sequence[Outcomes]) -> Outcomes:
-        if not parts:
-            raise ValueError("nothing to concatenate")
-        return Outcomes(
-            np.concatenate([p.robustness for p in parts]),
-            np.concatenate([p.satisfied for p in parts]),
-            np.concatenate([p.always for p in parts]),
-            np.concatenate([p.cells for p in parts]),
-            np.concatenate([p.cell_robustness for p in parts]),
-        )
-
 
 def cell_count(spec: Specification) -> int:
     n = len(spec.partition)

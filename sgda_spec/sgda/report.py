@@ -224,6 +224,14 @@ def markdown(results: dict[str, Any]) -> str:
         f"BC {'x'.join(str(h) for h in config['learner']['hidden'])} MLP, "
         f"{config['learner']['epochs']} epochs. "
         f"Values are mean ± standard deviation over seeds (n={len(seeds)}).",
+        *(
+            [
+                f"**Partial report**: the run is configured for seeds {results['configured_seeds']}; "
+                "only the seeds above are complete."
+            ]
+            if list(results.get("configured_seeds", seeds)) != list(seeds)
+            else []
+        ),
         "",
         "## Overall",
         "",
@@ -277,6 +285,13 @@ def markdown(results: dict[str, Any]) -> str:
         f"Test set: {test['episodes']} expert episodes chosen from {test['draws']} prior draws, at least "
         f"{test['min_per_cell']} per cell where the prior reached it.",
     ]
+    smallest = min((n for n in counts if n > 0), default=0)
+    if smallest:
+        lines.append(
+            f"A rate over n episodes has a binomial standard error of up to 50/sqrt(n) points: "
+            f"{50 / math.sqrt(smallest):.0f} for the smallest cell (n={smallest}); the ± values are the "
+            "spread over seeds only."
+        )
     if test["unreached_cells"]:
         labels = ", ".join(cells[c]["label"] for c in test["unreached_cells"])
         lines.append(f"Cells the expert never reached in {test['draws']} draws: {labels}.")
@@ -394,13 +409,15 @@ def plots(results: dict[str, Any], directory: Path) -> list[Path]:
     width = 0.8 / len(methods)
     for i, m in enumerate(methods):
         stats = [table[m]["summary"]["per_cell"][c] for c in order]
-        means = [100 * s["mean"] if s["mean"] is not None else 0.0 for s in stats]
-        errors = [100 * s["std"] if s["mean"] is not None and s["n"] > 1 else 0.0 for s in stats]
+        # Cells without test episodes get no bar (NaN), not a bar at 0.
+        means = [100 * s["mean"] if s["mean"] is not None else np.nan for s in stats]
+        spread = any(s["n"] > 1 for s in stats)
+        errors = [100 * s["std"] if s["mean"] is not None else np.nan for s in stats]
         ax.bar(
             np.arange(len(order)) + (i - (len(methods) - 1) / 2) * width,
             means,
             width,
-            yerr=errors,
+            yerr=errors if spread else None,
             capsize=2,
             label=table[m]["label"],
             color=f"C{i}",
@@ -411,23 +428,30 @@ def plots(results: dict[str, Any], directory: Path) -> list[Path]:
     )
     ax.set_ylabel("Outcome matching (%)")
     ax.set_ylim(0, 105)
-    ax.legend(fontsize=8, ncol=len(methods))
+    ax.legend(fontsize=8, ncol=len(methods), loc="lower center", bbox_to_anchor=(0.5, 1.0), frameon=False)
     fig.tight_layout()
     written.append(_save(fig, directory / "per_cell.png"))
 
-    fig, axes = plt.subplots(1, len(methods), figsize=(3.4 * len(methods), 3.6), squeeze=False)
+    fig, axes = plt.subplots(1, len(methods), figsize=(3.4 * len(methods), 4.4), squeeze=False)
     ticks = [_short_label(cells[c]["holds"]) for c in order]
     for ax, m in zip(axes[0], methods, strict=True):
         confusion = np.asarray(table[m]["confusion"], dtype=float)[np.ix_(order, order)]
         column = confusion.sum(axis=0, keepdims=True)
         shares = np.divide(confusion, column, out=np.zeros_like(confusion), where=column > 0)
         ax.imshow(shares, vmin=0, vmax=1, cmap="viridis")
+        for (row, col), count in np.ndenumerate(confusion):
+            if count:
+                colour = "black" if shares[row, col] > 0.6 else "white"
+                ax.text(col, row, f"{count:.0f}", ha="center", va="center", fontsize=5, color=colour)
         ax.set_title(table[m]["label"], fontsize=9)
         ax.set_xticks(range(len(order)), ticks, rotation=90, fontsize=6)
         ax.set_yticks(range(len(order)), ticks, fontsize=6)
         ax.set_xlabel("expert cell", fontsize=8)
         ax.set_ylabel("learner cell", fontsize=8)
-    fig.suptitle("Learner cell given expert cell (columns sum to 1; all seeds)", fontsize=9)
+    fig.suptitle(
+        "Learner cell given expert cell (colour: share of the column; numbers: episodes, all seeds)",
+        fontsize=9,
+    )
     fig.tight_layout()
     written.append(_save(fig, directory / "confusion.png"))
     return written
@@ -441,12 +465,15 @@ def write_report(
     *,
     wall_seconds: float,
     job_seconds: dict[str, float],
+    configured_seeds: Sequence[int] | None = None,
 ) -> dict[str, Any]:
     """Writes results.json, report.md and the plots under ``root/report``. ``wall_seconds`` and
-    ``job_seconds`` describe the last invocation (jobs it did not have to run are absent)."""
+    ``job_seconds`` describe the last invocation (jobs it did not have to run are absent). With
+    ``configured_seeds``, ``config.seeds`` is the subset evaluated so far of an unfinished run."""
     results = collect(root, problem, config, spec)
     results["wall_seconds"] = wall_seconds
     results["job_seconds"] = job_seconds
+    results["configured_seeds"] = list(config.seeds if configured_seeds is None else configured_seeds)
     directory = root / "report"
     directory.mkdir(exist_ok=True)
     store.write_json(directory / "results.json", results)

@@ -8,6 +8,7 @@ do not depend on the number of workers.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import fcntl
 import functools
 import json
@@ -294,6 +295,26 @@ def _run_workers(planner: Planner, display: _Display, workers: int) -> None:
             q.cancel_join_thread()
 
 
+def _report_so_far(
+    root: Path, problem: Problem, config: ExperimentConfig, spec: Any, n_cells: int, *, resume: bool
+) -> dict[str, Any]:
+    if not resume:
+        raise ConfigError(f"there is no run of this configuration in {root}")
+    planner = Planner(loop._Context(problem, config, str(root)), n_cells=n_cells, lookahead=1)
+    seeds = planner.evaluated_seeds()
+    if not planner.test_done or not seeds:
+        raise ConfigError(f"nothing to report yet: no seed of the run in {root} has been evaluated")
+    return report.write_report(
+        root,
+        problem,
+        dataclasses.replace(config, seeds=tuple(seeds)),
+        spec,
+        wall_seconds=0.0,
+        job_seconds={},
+        configured_seeds=config.seeds,
+    )
+
+
 def run_experiment(
     problem: Problem,
     config: ExperimentConfig,
@@ -302,11 +323,13 @@ def run_experiment(
     workers: int = 2,
     progress: bool | None = None,
     log: TextIO | None = None,
+    report_only: bool = False,
 ) -> dict[str, Any]:
     """Runs (or resumes) an experiment in ``run_dir`` and writes its report there; returns the results.
 
     ``workers``: worker processes (0 runs every job in this process). ``progress``: show bars (default:
     when stderr is a terminal). ``log``: where a line per finished job goes (None: nowhere).
+    ``report_only``: run nothing; report the seeds evaluated so far (e.g. while the run goes on).
     """
     if workers < 0:
         raise ConfigError(f"workers must be >= 0, got {workers}")
@@ -321,6 +344,8 @@ def run_experiment(
         )
     expected = manifest(problem, config)
     resume = check_run_dir(root, expected)
+    if report_only:
+        return _report_so_far(root, problem, config, spec, n_cells, resume=resume)
     root.mkdir(parents=True, exist_ok=True)
     with _locked(root):
         if not resume:

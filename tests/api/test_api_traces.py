@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import zipfile
+from collections.abc import Mapping
 from pathlib import Path
 
 import hypothesis.extra.numpy as hnp
@@ -12,12 +13,19 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from sgda_spec.ast import SignalType
 from sgda_spec.errors import TraceError
-from sgda_spec.traces import TraceSet, _npz_members, collect, read_traces, snap_period
+from sgda_spec.traces import Batch, TraceSet, _npz_members, collect, read_traces, snap_period
 
 FLOATS = {"x": "float", "y": "float"}
 SIM_SIGNALS = ["time", "ego_x", "ego_y", "ego_heading", "speed", "accel", "throttle", "brake", "steer",
                "ado_x", "ado_y", "ado_speed", "ado_visible", "gap", "collided"]
+
+
+def collected(traces: object, *, signals: Mapping[str, SignalType]) -> tuple[int, list[Batch]]:
+    """``collect`` run to the end: traces are validated as its batches are produced."""
+    count, batches = collect(traces, signals=signals)
+    return count, list(batches)
 
 
 def error(excinfo: pytest.ExceptionInfo[TraceError]) -> str:
@@ -45,7 +53,7 @@ def episode(length: int = 20, *, seed: int = 0, period: float = 0.05) -> dict[st
 
 
 def test_one_trace_without_time_has_period_one() -> None:
-    n, batches = collect({"x": [1.0, 2.0, 3.0], "y": [0, 1, 0], "extra": "ignored"}, signals=FLOATS)
+    n, batches = collected({"x": [1.0, 2.0, 3.0], "y": [0, 1, 0], "extra": "ignored"}, signals=FLOATS)
     assert n == 1
     (batch,) = batches
     assert batch.period == 1.0
@@ -56,7 +64,7 @@ def test_one_trace_without_time_has_period_one() -> None:
 
 def test_sequence_of_different_lengths_is_padded_with_the_last_sample() -> None:
     traces = [{"x": np.arange(n, dtype=float), "y": np.zeros(n)} for n in (3, 5, 4)]
-    n, batches = collect(traces, signals=FLOATS)
+    n, batches = collected(traces, signals=FLOATS)
     assert n == 3
     (batch,) = batches
     order = np.argsort(batch.rows)
@@ -68,7 +76,7 @@ def test_very_different_lengths_go_to_separate_batches() -> None:
     # Padding a 3-sample trace to 1000 samples would multiply the work; widths within a factor of two
     # share a batch.
     traces = [{"x": np.zeros(n), "y": np.zeros(n)} for n in (3, 1000, 2, 900)]
-    _, batches = collect(traces, signals=FLOATS)
+    _, batches = collected(traces, signals=FLOATS)
     widths = sorted((b.signals["x"].shape[1], sorted(b.rows.tolist())) for b in batches)
     assert widths == [(3, [0, 2]), (1000, [1, 3])]
 
@@ -76,19 +84,21 @@ def test_very_different_lengths_go_to_separate_batches() -> None:
 def test_traces_are_grouped_by_period() -> None:
     traces = [{"x": np.zeros(4), "y": np.zeros(4), "time": np.arange(4) * p} for p in (0.05, 0.1, 0.05)]
     traces.append({"x": np.zeros(2), "y": np.zeros(2)})  # no time column: period 1
-    _, batches = collect(traces, signals=FLOATS)
+    _, batches = collected(traces, signals=FLOATS)
     assert sorted((b.period, sorted(b.rows.tolist())) for b in batches) == [
         (0.05, [0, 2]), (0.1, [1]), (1.0, [3])]
 
 
 def test_period_is_snapped_to_the_round_value_rounded_times_stand_for() -> None:
     stamps = np.round(np.arange(200) / 30, 4)  # 30 Hz written with four decimals
-    _, (batch,) = collect({"x": np.zeros(200), "y": np.zeros(200), "time": stamps}, signals=FLOATS)
+    _, (batch,) = collected({"x": np.zeros(200), "y": np.zeros(200), "time": stamps}, signals=FLOATS)
     assert batch.period == 1 / 30
     assert snap_period(0.05000000000001) == 0.05
     assert snap_period(0.0999999) == 0.1
     assert snap_period(1 / 60 + 1e-9) == 1 / 60
     assert snap_period(7.123456789) == 7.123  # within 1e-4: the fewest decimals win
+    # 200.12 is within 1e-4 of 200.125 but would itself snap to 200.1: 200.125 stays as it is.
+    assert snap_period(200.125) == 200.125 and snap_period(200.1) == 200.1
 
 
 @settings(max_examples=200, deadline=None)
@@ -101,25 +111,25 @@ def test_snapping_moves_a_period_by_at_most_1e_4_and_is_idempotent(period: float
 
 def test_a_one_sample_trace_with_time_joins_the_common_period() -> None:
     traces = [{"x": [0.0, 1.0], "y": [0.0, 0.0], "time": [0.0, 0.1]}, {"x": [0.0], "y": [0.0], "time": [3.0]}]
-    _, batches = collect(traces, signals=FLOATS)
-    assert [(b.period, sorted(b.rows.tolist())) for b in batches] == [(0.1, [0, 1])]
+    _, batches = collected(traces, signals=FLOATS)
+    assert {row: b.period for b in batches for row in b.rows.tolist()} == {0: 0.1, 1: 0.1}
 
 
 def test_padded_columns_with_lengths() -> None:
     x = np.array([[1.0, 2.0, np.nan], [4.0, 5.0, 6.0]])
-    n, (batch,) = collect({"x": x, "y": np.zeros((2, 3)), "lengths": [2, 3]}, signals=FLOATS)
+    n, (batch,) = collected({"x": x, "y": np.zeros((2, 3)), "lengths": [2, 3]}, signals=FLOATS)
     assert n == 2
     assert batch.signals["x"].tolist() == [[1.0, 2.0, 2.0], [4.0, 5.0, 6.0]]  # NaN padding replaced
 
 
 def test_padded_columns_without_lengths_are_full_length() -> None:
-    n, (batch,) = collect({"x": np.zeros((3, 4)), "y": np.zeros((3, 4))}, signals=FLOATS)
+    n, (batch,) = collected({"x": np.zeros((3, 4)), "y": np.zeros((3, 4))}, signals=FLOATS)
     assert n == 3 and batch.lengths.tolist() == [4, 4, 4]
 
 
 def test_padded_columns_with_time_per_row() -> None:
     time = np.array([[0.0, 0.1, 0.2], [0.0, 0.5, 99.0]])  # row 1 has length 2: its third stamp is padding
-    _, batches = collect({"x": np.zeros((2, 3)), "y": np.zeros((2, 3)), "time": time, "lengths": [3, 2]},
+    _, batches = collected({"x": np.zeros((2, 3)), "y": np.zeros((2, 3)), "time": time, "lengths": [3, 2]},
                          signals=FLOATS)
     assert sorted((b.period, b.rows.tolist()) for b in batches) == [(0.1, [0]), (0.5, [1])]
 
@@ -127,8 +137,8 @@ def test_padded_columns_with_time_per_row() -> None:
 def test_bool_and_int_signals_accept_their_values() -> None:
     signals = {"flag": "bool", "gear": "int"}
     trace = {"flag": np.array([True, False]), "gear": np.array([1, 3])}
-    collect(trace, signals=signals)
-    collect({"flag": [0.0, 1.0], "gear": [2.0, -1.0]}, signals=signals)
+    collected(trace, signals=signals)
+    collected({"flag": [0.0, 1.0], "gear": [2.0, -1.0]}, signals=signals)
 
 
 @pytest.mark.parametrize(("trace", "message"), [
@@ -154,7 +164,7 @@ def test_bool_and_int_signals_accept_their_values() -> None:
 ])
 def test_bad_traces_are_rejected_with_file_signal_and_sample(trace: dict[str, object], message: str) -> None:
     with pytest.raises(TraceError) as excinfo:
-        collect(trace, signals=FLOATS)
+        collected(trace, signals=FLOATS)
     assert error(excinfo) == message
 
 
@@ -163,11 +173,11 @@ def test_type_errors_name_the_earliest_trace_of_the_batch() -> None:
     traces = [{"flag": [0, 1, 1], "gear": [1, 2, 3]}, {"flag": [0, 2], "gear": [1, 2]},
               {"flag": [0, 1, 2], "gear": [1, 2, 3]}]
     with pytest.raises(TraceError) as excinfo:
-        collect(traces, signals=signals)
+        collected(traces, signals=signals)
     assert error(excinfo) == ("trace 1: signal 'flag': sample 1: bool signal has value 2, "
                               "expected 0/1 or true/false")
     with pytest.raises(TraceError) as excinfo:
-        collect({"flag": [0, 1], "gear": [1, 2.5]}, signals=signals)
+        collected({"flag": [0, 1], "gear": [1, 2.5]}, signals=signals)
     assert error(excinfo) == "trace: signal 'gear': sample 1: int signal has value 2.5"
 
 
@@ -186,15 +196,15 @@ def test_type_errors_name_the_earliest_trace_of_the_batch() -> None:
 ])
 def test_bad_padded_columns(columns: dict[str, object], message: str) -> None:
     with pytest.raises(TraceError) as excinfo:
-        collect(columns, signals=FLOATS)
+        collected(columns, signals=FLOATS)
     assert error(excinfo) == message
 
 
 def test_wrong_containers_are_type_errors() -> None:
     with pytest.raises(TypeError, match="got int"):
-        collect(3, signals=FLOATS)
+        collected(3, signals=FLOATS)
     with pytest.raises(TypeError, match="trace 1 is a list"):
-        collect([{"x": [1.0], "y": [1.0]}, [1.0]], signals=FLOATS)
+        collected([{"x": [1.0], "y": [1.0]}, [1.0]], signals=FLOATS)
 
 
 @settings(max_examples=40, deadline=None)
@@ -208,7 +218,7 @@ def test_collect_keeps_every_sample_of_every_trace(lengths: list[int], periods: 
         if periods[k] is not None:
             trace["time"] = 3.0 + np.arange(n) * periods[k]
         traces.append(trace)
-    count, batches = collect(traces, signals=FLOATS)
+    count, batches = collected(traces, signals=FLOATS)
     assert count == len(traces)
     assert sorted(np.concatenate([b.rows for b in batches]).tolist()) == list(range(count))
     for batch in batches:
@@ -232,7 +242,7 @@ def test_simulator_episode_npz_reads_with_non_signal_keys_ignored(tmp_path: Path
         traces = read_traces(tmp_path / "ep_0000.npz", signals=signals)
         assert len(traces) == 1 and traces.names == (str(tmp_path / "ep_0000.npz"),)
         assert np.array_equal(traces[0]["gap"], data["gap"])
-        _, (batch,) = collect(traces, signals={"gap": "float", "speed": "float", "collided": "bool"}
+        _, (batch,) = collected(traces, signals={"gap": "float", "speed": "float", "collided": "bool"}
                               if signals is None else {"gap": "float", "speed": "float"})
         assert batch.period == 0.05
     assert set(read_traces(tmp_path / "ep_0000.npz", signals=["gap"])[0]) == {"gap", "time"}
@@ -252,7 +262,7 @@ def test_npz_batch_errors_name_the_row(tmp_path: Path) -> None:
     np.savez(tmp_path / "batch.npz", x=np.array([[1.0, 2.0], [np.nan, 2.0]]), y=np.zeros((2, 2)),
              lengths=np.array([2, 2]))
     with pytest.raises(TraceError) as excinfo:
-        collect(read_traces(tmp_path / "batch.npz"), signals=FLOATS)
+        collected(read_traces(tmp_path / "batch.npz"), signals=FLOATS)
     assert error(excinfo) == f"{tmp_path / 'batch.npz'}[1]: signal 'x': sample 0: NaN value"
 
 
@@ -275,7 +285,7 @@ def test_csv_with_header_bools_quotes_and_ignored_columns(tmp_path: Path) -> Non
     (trace,) = read_traces(path, signals=["x", "flag"])
     assert trace["x"].tolist() == [1.5, 2.0, 3.0]
     assert trace["flag"].tolist() == [1.0, 0.0, 1.0]
-    _, (batch,) = collect(read_traces(path, signals=["x", "flag"]), signals={"x": "float", "flag": "bool"})
+    _, (batch,) = collected(read_traces(path, signals=["x", "flag"]), signals={"x": "float", "flag": "bool"})
     assert batch.period == 0.1
 
 
@@ -323,7 +333,7 @@ def test_csv_header_only_is_an_empty_trace(tmp_path: Path) -> None:
     path = tmp_path / "empty.csv"
     path.write_text("x,y\n")
     with pytest.raises(TraceError) as excinfo:
-        collect(read_traces(path), signals=FLOATS)
+        collected(read_traces(path), signals=FLOATS)
     assert error(excinfo) == f"{path}: empty trace: no samples"
 
 
@@ -331,7 +341,7 @@ def test_csv_nan_is_reported_at_its_sample(tmp_path: Path) -> None:
     path = tmp_path / "nan.csv"
     path.write_text("x,y\n1,2\nnan,3\n")
     with pytest.raises(TraceError) as excinfo:
-        collect(read_traces(path), signals=FLOATS)
+        collected(read_traces(path), signals=FLOATS)
     assert error(excinfo) == f"{path}: signal 'x': sample 1: NaN value"
 
 

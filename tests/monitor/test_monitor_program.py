@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
+import pickle
+
 import pytest
 from monitor_oracles import binary, cmp, temporal
 
 from sgda_spec import ast
 from sgda_spec.errors import SpecValueError
-from sgda_spec.monitor.program import Const, Predicate, Until, Window, lower
+from sgda_spec.monitor.program import Const, Predicate, Until, Window, future_horizons, lower
 
 P = cmp(">=", "x", 0.5)
 Q = cmp("<", "y", 0.25)
@@ -52,6 +55,27 @@ def test_future_horizons() -> None:
     ])
     assert [program.future_horizon(k) for k in range(5)] == [0, 5, 5, 2, None]
     assert program.future_horizon() is None
+
+
+def test_every_op_has_a_horizon() -> None:
+    inner = temporal("eventually", (0, 2), P)
+    program = lower([temporal("historically", (0, 9), inner), ast.Step("next", inner),
+                     temporal("always", None, P)])
+    by_op = dict(zip(program.ops, program.horizons, strict=True))
+    assert program.horizons == future_horizons(program.ops)
+    assert by_op[program.ops[program.outputs[0]]] == 2  # past windows add no look-ahead
+    assert by_op[program.ops[program.outputs[1]]] == 3
+    assert by_op[program.ops[program.outputs[2]]] is None
+    assert all(h == 0 for op, h in by_op.items() if isinstance(op, Predicate))
+
+
+def test_horizons_follow_the_ops_through_replace_and_pickle() -> None:
+    program = lower([temporal("always", (0, 4), P)])
+    other = lower([temporal("eventually", (0, 7), P), P])
+    replaced = dataclasses.replace(program, ops=other.ops, outputs=other.outputs)
+    assert replaced.horizons == other.horizons and replaced.future_horizon(0) == 7
+    assert replaced == other  # horizons are derived, not compared
+    assert pickle.loads(pickle.dumps(program)).horizons == program.horizons
 
 
 def test_signed_zero_constants_are_not_merged() -> None:

@@ -4,6 +4,7 @@ bad input reported as ``TraceError``."""
 
 from __future__ import annotations
 
+import hypothesis.extra.numpy as hnp
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -56,6 +57,49 @@ def test_run_at_zero_is_column_zero_of_run(formulas: list[ast.Node], batch: stra
     for j in range(len(formulas)):
         assert_identical(robustness[:, j], full.robustness[j][:, 0])
         assert_identical(satisfied[:, j], full.satisfied[j][:, 0])
+
+
+@st.composite
+def signal_windows(draw: st.DrawFn) -> ast.Node:
+    """``always``/``eventually`` of a possibly negated comparison of a signal with a constant, either
+    side: the shape ``run_at_zero`` answers with one min or max per row."""
+    op = draw(st.sampled_from(["<", "<=", ">", ">=", "==", "!="]))
+    constant = draw(strategies.values())
+    node = cmp(op, "x", constant) if draw(st.booleans()) else cmp(op, ast.Num(constant), ast.Name("y"))
+    for _ in range(draw(st.integers(0, 3))):
+        node = ast.Not(node)
+    lo = draw(st.integers(0, 4))
+    hi = draw(st.one_of(st.none(), st.integers(lo, 12)))
+    bounds = draw(st.sampled_from([None, (lo, hi)]))
+    return temporal(draw(st.sampled_from(["always", "eventually"])), bounds, node)
+
+
+@settings(max_examples=150, deadline=None)
+@given(formulas=st.lists(signal_windows(), min_size=1, max_size=4),
+       batch=strategies.batches(SIGNALS, max_size=5, max_length=10), infinities=st.data())
+def test_run_at_zero_of_a_signal_window_is_column_zero_of_run(formulas: list[ast.Node],
+                                                              batch: strategies.PaddedBatch,
+                                                              infinities: st.DataObject) -> None:
+    # Padding holds NaN and infinities; values ties with the constants, and some infinities too.
+    for column in batch[0].values():
+        infinite = infinities.draw(hnp.arrays(bool, column.shape))
+        column[infinite] = infinities.draw(st.sampled_from([np.inf, -np.inf]))
+    program = lower(formulas)
+    full = offline.run(program, *batch)
+    robustness, satisfied = offline.run_at_zero(program, *batch)
+    for j in range(len(formulas)):
+        assert_identical(robustness[:, j], full.robustness[j][:, 0])
+        assert_identical(satisfied[:, j], full.satisfied[j][:, 0])
+
+
+def test_run_at_zero_of_a_signal_window_with_nan_takes_the_general_path() -> None:
+    # max(x) is NaN here, yet not all samples satisfy not (x >= 0.5): the verdict needs every sample.
+    program = lower([temporal("always", None, ast.Not(cmp(">=", "x", 0.5)))])
+    signals = {"x": np.array([[np.nan, 1.0], [np.nan, 0.0]]), "y": np.zeros((2, 2))}
+    full = offline.run(program, signals, np.array([2, 2]))
+    robustness, satisfied = offline.run_at_zero(program, signals, np.array([2, 2]))
+    assert satisfied[:, 0].tolist() == full.satisfied[0][:, 0].tolist() == [False, True]
+    assert_identical(robustness[:, 0], full.robustness[0][:, 0])
 
 
 BENCHMARK_FAMILY = [

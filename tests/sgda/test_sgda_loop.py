@@ -257,3 +257,12 @@ def test_bad_configurations_are_refused(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="cannot hold 5 in each of 8 cells"):
         run_experiment(toy.problem(), replace(CONFIG, test_min_per_cell=5), tmp_path / "x", workers=0)
     assert not (tmp_path / "x").exists()
+
+
+def test_report_only_runs_nothing(reference: tuple[Path, dict[str, Any], Any], tmp_path: Path) -> None:
+    root, results, _ = reference
+    again = run_experiment(toy.problem(), CONFIG, root, workers=0, progress=False, report_only=True)
+    assert comparable(json.loads(json.dumps(again, default=lambda o: o.tolist()))) == comparable(results)
+    with pytest.raises(ConfigError, match="there is no run of this configuration"):
+        run_experiment(toy.problem(), CONFIG, tmp_path / "none", workers=0, report_only=True)
+    assert not (tmp_path / "none").exists()

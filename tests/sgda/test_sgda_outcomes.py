@@ -7,7 +7,7 @@ import numpy as np
 import sgda_spec
 from sgda_spec.sgda import toy
 from sgda_spec.sgda.environment import Expert
-from sgda_spec.sgda.outcomes import Outcomes, classify
+from sgda_spec.sgda.outcomes import classify
 
 
 def test_classify_matches_the_monitors_and_the_partition() -> None:
@@ -26,8 +26,6 @@ def test_classify_matches_the_monitors_and_the_partition() -> None:
     for i, cell in enumerate(outcomes.cells):
         row = outcomes.cell_robustness[i]
         assert row[cell] >= 0 and np.all(np.delete(row, cell) <= 0)
-    both = Outcomes.concatenate([outcomes.take([0, 1]), outcomes.take([2])])
-    assert np.array_equal(both.cells, outcomes.cells[:3]) and len(both) == 3
 
 
 def test_no_trajectories() -> None:

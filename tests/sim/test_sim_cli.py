@@ -2,6 +2,8 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.metadata as metadata
+import json
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
@@ -16,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def _run(
-    configure: Callable[[argparse.ArgumentParser], Callable[[argparse.Namespace], int]], *argv: str
+    configure: Callable[[argparse.ArgumentParser], Callable[[argparse.Namespace], int]], *argv: object
 ) -> int:
     parser = argparse.ArgumentParser(prog="sgda-spec x")
     run = configure(parser)
@@ -138,3 +140,26 @@ def test_render_rejects_bad_input_in_one_line(
     err = capsys.readouterr().err
     assert err.startswith("sgda-spec render: error: ") and message in err and err.count("\n") == 1
     assert not Path("x.png").exists() and not Path("x.gif").exists()
+
+
+def test_end_to_end_through_the_sgda_spec_command(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from sgda_spec import cli
+
+    # The entry points of an installed package, without installing it.
+    group = "sgda_spec.commands"
+    entries = [
+        metadata.EntryPoint(name="simulate", value="sim.cli:configure_simulate", group=group),
+        metadata.EntryPoint(name="render", value="sim.cli:configure_render", group=group),
+    ]
+    monkeypatch.setattr(metadata, "entry_points", lambda group: entries)
+    out = tmp_path / "set"
+    assert cli.main(["simulate", "--episodes", "3", "--expert", "student", "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert cli.main(["check", str(ROOT / "specs" / "intersection.spec"), str(out), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert sum(cell["count"] for cell in report["cells"]) == 3
+    assert cli.main(["render", str(out), "--out", str(tmp_path / "set.png")]) == 0
+    assert cli.main(["simulate", "--expert", "human", "--out", str(tmp_path / "x")]) == 2
+    assert capsys.readouterr().err.count("\n") == 1

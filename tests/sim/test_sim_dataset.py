@@ -8,12 +8,12 @@ import pytest
 from sim_cases import MLPPolicy, assert_identical, conditions
 
 import sgda_spec
-from sim import SIGNAL_NAMES, make_expert, rollout, rollout_batch
+from sim import SIGNAL_NAMES, Episode, make_expert, rollout, rollout_batch
 from sim.dataset import EpisodeFileError, read_dataset, read_episode, write_dataset, write_episode
 
 
 @pytest.fixture(scope="module")
-def episodes() -> list:
+def episodes() -> list[Episode]:
     c = conditions(spawn_side="opposite", ado_maneuver="left", ego_maneuver="left")
     return [
         rollout(make_expert("autopilot"), c, seed=1, action_noise=0.1),
@@ -22,7 +22,7 @@ def episodes() -> list:
     ]
 
 
-def test_round_trip_is_exact(tmp_path: Path, episodes: list) -> None:
+def test_round_trip_is_exact(tmp_path: Path, episodes: list[Episode]) -> None:
     paths = write_dataset(tmp_path / "set", episodes)
     assert [p.name for p in paths] == ["episode_00000.npz", "episode_00001.npz", "episode_00002.npz"]
     for a, b in zip(episodes, read_dataset(tmp_path / "set"), strict=True):
@@ -31,7 +31,9 @@ def test_round_trip_is_exact(tmp_path: Path, episodes: list) -> None:
     assert sorted(p.name for p in (tmp_path / "set").iterdir()) == [p.name for p in paths]  # no leftovers
 
 
-def test_files_load_without_pickle_and_hold_the_documented_keys(tmp_path: Path, episodes: list) -> None:
+def test_files_load_without_pickle_and_hold_the_documented_keys(
+    tmp_path: Path, episodes: list[Episode]
+) -> None:
     path = write_episode(tmp_path / "one.npz", episodes[0])
     with np.load(path, allow_pickle=False) as data:
         for name in SIGNAL_NAMES:
@@ -43,7 +45,7 @@ def test_files_load_without_pickle_and_hold_the_documented_keys(tmp_path: Path, 
         assert all(data[k].ndim == 0 for k in ("conditions", "expert", "seed", "outcome"))
 
 
-def test_the_core_reads_the_files_as_traces(tmp_path: Path, episodes: list) -> None:
+def test_the_core_reads_the_files_as_traces(tmp_path: Path, episodes: list[Episode]) -> None:
     write_dataset(tmp_path, episodes)
     traces = sgda_spec.read_traces(tmp_path)
     spec = sgda_spec.load_spec(Path(__file__).resolve().parents[2] / "specs" / "intersection.spec")
@@ -52,7 +54,7 @@ def test_the_core_reads_the_files_as_traces(tmp_path: Path, episodes: list) -> N
 
 
 def test_a_failed_write_leaves_nothing(
-    tmp_path: Path, episodes: list, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, episodes: list[Episode], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     with pytest.raises(FileNotFoundError):
         write_episode(tmp_path / "missing" / "x.npz", episodes[0])
@@ -66,7 +68,7 @@ def test_a_failed_write_leaves_nothing(
     assert list(tmp_path.iterdir()) == []
 
 
-def test_unreadable_files_are_named_in_the_error(tmp_path: Path, episodes: list) -> None:
+def test_unreadable_files_are_named_in_the_error(tmp_path: Path, episodes: list[Episode]) -> None:
     text = tmp_path / "notes.npz"
     text.write_text("hello")
     with pytest.raises(EpisodeFileError, match=r"notes\.npz: cannot read an episode file"):
@@ -83,7 +85,7 @@ def test_unreadable_files_are_named_in_the_error(tmp_path: Path, episodes: list)
         read_dataset(tmp_path / "nowhere")
 
 
-def test_bad_conditions_in_a_file_are_reported(tmp_path: Path, episodes: list) -> None:
+def test_bad_conditions_in_a_file_are_reported(tmp_path: Path, episodes: list[Episode]) -> None:
     path = write_episode(tmp_path / "one.npz", episodes[1])
     with np.load(path, allow_pickle=False) as data:
         arrays = {k: data[k] for k in data.files}

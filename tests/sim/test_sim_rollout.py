@@ -1,10 +1,12 @@
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from sim_cases import MLPPolicy, assert_identical, conditions, prior
 
-from sim import Episode, make_expert, rollout, rollout_batch
+from sim import make_expert, rollout, rollout_batch
 from sim.rollout import ACTION_QUANTUM
 
 
@@ -83,23 +85,27 @@ def test_the_steer_expert_steers_for_the_policy() -> None:
 
 def test_episodes_check_their_shapes() -> None:
     ep = rollout(make_expert("autopilot"), conditions(), seed=0)
-    fields = {
-        "conditions": ep.conditions,
-        "expert": ep.expert,
-        "seed": ep.seed,
-        "signals": ep.signals,
-        "observations": ep.observations,
-        "actions": ep.actions,
-        "labels": ep.labels,
-        "outcome": ep.outcome,
-    }
     with pytest.raises(
         ValueError, match=rf"actions must have shape \({ep.steps}, 3\), got \({ep.steps}, 2\)"
     ):
-        Episode(**{**fields, "actions": ep.actions[:, :2]})
+        dataclasses.replace(ep, actions=ep.actions[:, :2])
     with pytest.raises(ValueError, match=r"signal 'gap' must have shape"):
-        Episode(**{**fields, "signals": {**ep.signals, "gap": ep.signals["gap"][:-1]}})
+        dataclasses.replace(ep, signals={**ep.signals, "gap": ep.signals["gap"][:-1]})
     with pytest.raises(ValueError, match="signals missing"):
-        Episode(**{**fields, "signals": {k: v for k, v in ep.signals.items() if k != "time"}})
+        dataclasses.replace(ep, signals={k: v for k, v in ep.signals.items() if k != "time"})
     with pytest.raises(ValueError, match="outcome must be one of"):
-        Episode(**{**fields, "outcome": "won"})
+        dataclasses.replace(ep, outcome="won")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"observations must have shape \(T, 15\)"):
+        dataclasses.replace(ep, observations=ep.observations[:, :3])
+
+
+def test_a_policy_that_edits_its_input_cannot_change_the_record() -> None:
+    def vandal(obs: np.ndarray) -> np.ndarray:
+        action = np.array([0.2, 0.0, 0.0]) if obs.ndim == 1 else np.tile([0.2, 0.0, 0.0], (len(obs), 1))
+        obs[...] = -1.0
+        return action
+
+    c = conditions()
+    clean = rollout(lambda obs: np.array([0.2, 0.0, 0.0]), c, seed=0)
+    for ep in (rollout(vandal, c, seed=0), rollout_batch(vandal, [c], seeds=[0])[0]):
+        np.testing.assert_array_equal(ep.observations, clean.observations)

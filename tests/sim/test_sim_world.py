@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 from sim_cases import QUIET, conditions
 
-from sim import DT, OBSERVATION_NAMES, make_expert, rollout
+from sim import DT, OBSERVATION_NAMES, Episode, make_expert, rollout
 from sim.world import ADO_POSITION_NOISE_STD, MAX_STEPS, World
 
 
 @pytest.fixture(scope="module")
-def episodes() -> list:
+def episodes() -> list[Episode]:
     cases = [
         conditions(),
         conditions(
@@ -26,7 +26,7 @@ def episodes() -> list:
     return [rollout(make_expert(e), c, seed=i) for i, c in enumerate(cases) for e in ("autopilot", "student")]
 
 
-def test_signals_are_uniform_bounded_and_consistent(episodes: list) -> None:
+def test_signals_are_uniform_bounded_and_consistent(episodes: list[Episode]) -> None:
     for ep in episodes:
         s = ep.signals
         assert s["time"][0] == 0.0
@@ -97,4 +97,4 @@ def test_seeds_are_non_negative_integers() -> None:
         rollout(make_expert("autopilot"), conditions(), seed=-1)
     with pytest.raises(TypeError):
         rollout(make_expert("autopilot"), conditions(), seed=1.5)  # type: ignore[arg-type]
-    assert rollout(make_expert("autopilot"), conditions(), seed=np.int64(3), max_steps=5).seed == 3
+    assert rollout(make_expert("autopilot"), conditions(), seed=np.int64(3), max_steps=5).seed == 3  # type: ignore[arg-type]
