@@ -3,14 +3,20 @@ only place its exceptions are translated into ``SpecError``s with positions and 
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import functools
+import hashlib
 import importlib.resources
 import math
+import os
 import re
+import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
+import lark
 from lark import Lark, Token, Transformer, Tree, v_args
 from lark.exceptions import LarkError, UnexpectedCharacters, UnexpectedInput, UnexpectedToken, VisitError
 
@@ -67,11 +73,68 @@ def parse_formula(source: Source) -> ast.Node:
     return result
 
 
+_LARK_OPTIONS: dict[str, Any] = {"parser": "lalr", "lexer": "basic", "propagate_positions": True,
+                                  "maybe_placeholders": True, "start": ["module", "formula_start"]}
+# Where the built parser is kept between processes; empty disables the cache.
+CACHE_DIR_VARIABLE = "SGDA_SPEC_CACHE_DIR"
+
+
 @functools.cache
 def lark_parser() -> Lark:
-    """The compiled grammar (built once per process)."""
-    return Lark(_grammar_text(), parser="lalr", lexer="basic", propagate_positions=True,
-                maybe_placeholders=True, start=["module", "formula_start"])
+    """The compiled grammar, built once per process. Building it (LALR tables) takes about ten times
+    as long as loading it, so the built parser is kept in a file under the user's cache directory
+    (``$SGDA_SPEC_CACHE_DIR``, else ``$XDG_CACHE_HOME/sgda-spec`` or ``~/.cache/sgda-spec``, or
+    ``%LOCALAPPDATA%\\sgda-spec`` on Windows), named by a hash of the grammar, the options and the lark
+    and Python versions, so a changed grammar or upgrade never loads a stale parser."""
+    grammar = _grammar_text()
+    path = _cache_file(grammar)
+    if path is not None:
+        try:
+            with path.open("rb") as file:
+                return Lark.load(file)
+        except Exception:  # none yet, or unreadable (a torn write, an old format): build it anew
+            pass
+    parser = Lark(grammar, **_LARK_OPTIONS)
+    if path is not None:
+        _store(parser, path)
+    return parser
+
+
+def _cache_file(grammar: str) -> Path | None:
+    """The cache file for this grammar, or None if there is no cache directory."""
+    root = os.environ.get(CACHE_DIR_VARIABLE)
+    if root is None:
+        base = os.environ.get("LOCALAPPDATA") if sys.platform == "win32" else os.environ.get("XDG_CACHE_HOME")
+        if not base:
+            try:
+                base = str(Path.home() / ".cache")
+            except RuntimeError:  # no home directory
+                return None
+        root = os.path.join(base, "sgda-spec")
+    if not root:
+        return None
+    key = hashlib.sha256(repr((grammar, sorted(_LARK_OPTIONS.items()), lark.__version__,
+                               sys.version_info[:2])).encode()).hexdigest()[:24]
+    return Path(root) / f"parser-{key}.pickle"
+
+
+def _store(parser: Lark, path: Path) -> None:
+    # Written to a temporary file and renamed, so that another process never reads half a file.
+    temporary: str | None = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile("wb", dir=path.parent, prefix=f".{path.name}.",
+                                         delete=False) as file:
+            temporary = file.name
+            parser.save(file)
+        os.replace(temporary, path)
+        temporary = None
+    except OSError:  # a read-only or full disk: build the parser in every process instead
+        pass
+    finally:
+        if temporary is not None:
+            with contextlib.suppress(OSError):
+                os.remove(temporary)
 
 
 def _grammar_text() -> str:

@@ -13,7 +13,9 @@ from __future__ import annotations
 import csv
 import difflib
 import io
+import itertools
 import math
+import operator
 import os
 import re
 import struct
@@ -285,28 +287,27 @@ def _first_length(traces: Sequence[Any], needed: Sequence[str]) -> int:
         return 1
 
 
-def _plan(traces: Sequence[Any], needed: Sequence[str]) -> tuple[dict[str, list[Any]], IntArray] | None:
+def _plan(traces: Sequence[Any], needed: Sequence[str]) -> tuple[dict[str, Sequence[Any]], IntArray] | None:
     """Every trace's columns, key by key, and the traces' lengths, with no Python work per trace
-    beyond key lookups. None if any trace is in doubt (not a mapping, a missing key, a time column in
-    some traces only, ragged or empty); its slice is then checked one by one."""
+    beyond C-level key lookups and ``len``. None if any trace is in doubt (not a mapping, a missing
+    key, a time column in some traces only, ragged or empty); its slice is then checked one by one."""
     count = len(traces)
     if not needed or not count or not all(issubclass(kind, Mapping) for kind in set(map(type, traces))):
         return None
-    timed = [TIME in trace for trace in traces]
-    if any(timed) and not all(timed):
+    timed = TIME in traces[0]
+    if not timed and any(map(operator.contains, traces, itertools.repeat(TIME))):
         return None
-    columns: dict[str, list[Any]] = {}
-    lengths = np.zeros(0, dtype=np.int64)
-    for position, key in enumerate((*needed, TIME) if timed[0] else needed):
-        try:
-            column = [trace[key] for trace in traces]
-            got = np.fromiter(map(len, column), dtype=np.int64, count=count)
-        except (KeyError, TypeError):
-            return None
-        if position and (got != lengths).any():
-            return None
-        columns[key], lengths = column, got
-    return (columns, lengths) if lengths.min() >= 1 else None
+    keys = (*needed, TIME) if timed else tuple(needed)
+    try:
+        rows = list(map(operator.itemgetter(*keys), traces)) if len(keys) > 1 else [
+            (trace[keys[0]],) for trace in traces]
+        lengths = np.fromiter(map(len, itertools.chain.from_iterable(rows)), dtype=np.int64,
+                              count=count * len(keys)).reshape(count, len(keys))
+    except (KeyError, TypeError):  # a missing key (or time), or a column without a length
+        return None
+    if (lengths != lengths[:, :1]).any() or lengths.min() < 1:
+        return None
+    return dict(zip(keys, zip(*rows, strict=True), strict=True)), lengths[:, 0].copy()
 
 
 def _slice_bounds(lengths: IntArray) -> list[tuple[int, int]]:
@@ -322,7 +323,7 @@ def _slice_bounds(lengths: IntArray) -> list[tuple[int, int]]:
     return bounds
 
 
-def _concatenated(columns: Mapping[str, list[Any]], lengths: IntArray, start: int, stop: int,
+def _concatenated(columns: Mapping[str, Sequence[Any]], lengths: IntArray, start: int, stop: int,
                   needed: Sequence[str], reused: _Scratch | None, scratch: _Scratch) -> _Gathered | None:
     """The columns of traces ``start..stop-1`` laid end to end, signal by signal, in buffers of
     ``reused`` if given (else fresh), the time column in ``scratch`` (it never leaves the slice);
@@ -531,6 +532,12 @@ class _Layout:
     rows: IntArray
     names: Sequence[str]
 
+    def row_names(self) -> tuple[str, ...]:
+        first, count = int(self.rows[0]), len(self.rows)
+        if int(self.rows[-1]) - first == count - 1:  # consecutive rows (they increase): one slice
+            return tuple(self.names[first: first + count])
+        return tuple(self.names[row] for row in self.rows.tolist())
+
     def error(self, index: int, message: str, *, signal: str, offset: int = 0,
               hint: str | None = None) -> tuple[int, TraceError]:
         """The caller's row of flat sample ``index`` and an error naming that trace and sample."""
@@ -571,8 +578,9 @@ def _check_values(values: FloatArray, kind: SignalType, signal: str, layout: _La
     if not values.size:
         return
     # min is NaN if and only if some value is: a float signal is checked with one pass and no mask.
-    checks: list[tuple[BoolArray, str]] = [] if kind == "float" and not np.isnan(values.min()) else [
-        (np.isnan(values), "NaN value")]
+    if kind == "float" and not math.isnan(values.min()):
+        return
+    checks: list[tuple[BoolArray, str]] = [(np.isnan(values), "NaN value")]
     if kind == "int":
         checks.append((~np.isfinite(values) | (values != np.floor(values)), "int signal has value {v}"))
     elif kind == "bool":
@@ -584,6 +592,8 @@ def _check_values(values: FloatArray, kind: SignalType, signal: str, layout: _La
             problems.add(*layout.error(index, message.format(v=f"{values[index]:g}"), signal=signal))
 
 
+# Infinite and NaN times, reported as such, give infinite and NaN steps: no warnings about them.
+@np.errstate(invalid="ignore", over="ignore", divide="ignore")
 def _periods(stamps: FloatArray, layout: _Layout, problems: _Earliest, scratch: _Scratch) -> FloatArray:
     """Each trace's sampling period from its time column (NaN for one-sample traces, which have
     none), vectorised over traces laid out flat. The steps must be uniform: within 1% of the trace's
@@ -599,8 +609,7 @@ def _periods(stamps: FloatArray, layout: _Layout, problems: _Earliest, scratch: 
         single = np.flatnonzero(lengths == 1)
         suspicious.append(single[~np.isfinite(stamps[starts[single]])])
     if timed.size:
-        with np.errstate(invalid="ignore", over="ignore"):
-            steps = np.subtract(stamps[1:], stamps[:-1], out=scratch.get("steps", len(stamps) - 1))
+        steps = np.subtract(stamps[1:], stamps[:-1], out=scratch.get("steps", len(stamps) - 1))
         first = starts if every else starts[timed]
         last = first + (lengths if every else lengths[timed]) - 1
         # reduceat reduces from each index to the next: with the indices [first_0, last_0, first_1,
@@ -611,8 +620,7 @@ def _periods(stamps: FloatArray, layout: _Layout, problems: _Earliest, scratch: 
         bounds = bounds[:-1] if bounds[-1] == len(steps) else bounds
         smallest = np.minimum.reduceat(steps, bounds)[::2]
         largest = np.maximum.reduceat(steps, bounds)[::2]
-        with np.errstate(invalid="ignore", over="ignore"):
-            spread = largest - smallest  # finite if both are (or the trace is looked at in vain)
+        spread = largest - smallest  # finite if both are (or the trace is looked at in vain)
         finite = np.isfinite(spread)
         if not finite.all():
             suspicious.append(timed[~finite])
@@ -626,13 +634,12 @@ def _periods(stamps: FloatArray, layout: _Layout, problems: _Earliest, scratch: 
                 break
     if not timed.size:
         return periods
-    with np.errstate(invalid="ignore"):
-        # A trace with a non-finite time (reported above, before anything else about it) has NaN
-        # steps, which these comparisons treat as neither decreasing nor uneven.
-        decreasing = smallest <= 0
-        # If a trace's widest and narrowest steps are within 1% of each other, so are all its steps
-        # of its median; the median is computed only for traces that fail this.
-        spreading = spread > UNIFORM_TOLERANCE * smallest
+    # A trace with a non-finite time (reported above, before anything else about it) has NaN steps,
+    # which these comparisons treat as neither decreasing nor uneven.
+    decreasing = smallest <= 0
+    # If a trace's widest and narrowest steps are within 1% of each other, so are all its steps of
+    # its median; the median is computed only for traces that fail this.
+    spreading = spread > UNIFORM_TOLERANCE * smallest
     if decreasing.any():
         position = int(np.argmax(decreasing))
         start = int(first[position])
@@ -641,9 +648,8 @@ def _periods(stamps: FloatArray, layout: _Layout, problems: _Earliest, scratch: 
                                    signal=TIME, offset=1))
     for position in np.flatnonzero(spreading).tolist() if spreading.any() else ():
         own = steps[int(first[position]): int(last[position])]
-        with np.errstate(invalid="ignore"):  # infinite steps come from infinite times, reported above
-            typical = float(np.median(own))
-            uneven = _first(np.abs(own - typical) > UNIFORM_TOLERANCE * typical)
+        typical = float(np.median(own))
+        uneven = _first(np.abs(own - typical) > UNIFORM_TOLERANCE * typical)
         if uneven is not None:
             at = int(first[position]) + uneven
             problems.add(*layout.error(
@@ -651,8 +657,7 @@ def _periods(stamps: FloatArray, layout: _Layout, problems: _Earliest, scratch: 
                     f"{typical:g}", signal=TIME, offset=1,
                 hint="monitors need uniform sampling; resample the trace or drop the time column"))
             break
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        mean = (stamps[last] - stamps[first]) / (last - first)
+    mean = (stamps[last] - stamps[first]) / (last - first)
     # One snap per distinct period, not per trace.
     distinct, inverse = _distinct(mean)
     snapped = np.array([snap_period(p) if p > 0 else math.nan for p in distinct.tolist()])
@@ -742,11 +747,10 @@ def _assemble(values: Mapping[str, FloatArray], layout: _Layout, periods: FloatA
     width = int(lengths.max())
     if int(lengths.min()) == width and periods.min() == periods.max() \
             and all(v.size == count * width for v in values.values()):
-        # The usual case: traces of one length and period, laid out one after another (so they are
-        # consecutive rows of the caller's), and the flat columns are the batch.
-        first = int(layout.rows[0])
+        # The usual case: traces of one length and period laid out one after another, so the flat
+        # columns are the batch.
         return [Batch({signal: v.reshape(count, width) for signal, v in values.items()}, lengths, layout.rows,
-                      float(periods[0]), tuple(layout.names[first: first + count]))]
+                      float(periods[0]), layout.row_names())]
     batches: list[Batch] = []
     distinct, inverse = _distinct(periods)
     for k, period in enumerate(distinct.tolist()):

@@ -160,7 +160,7 @@ class Expert:
 
     def act(self, world: World) -> Action:
         """The clean action (throttle, brake, steer) for the world's current state."""
-        steer = self._steer(world)
+        steer = self.steer(world)
         p = self.personality
         v = world.speed
         target = self._profile(world.s + 0.5 * v)
@@ -260,7 +260,9 @@ class Expert:
             target = min(target, math.sqrt(v_app * v_app + 2.0 * p.plan_decel * (self._approach_s - s)))
         return target
 
-    def _steer(self, world: World) -> float:
+    def steer(self, world: World) -> float:
+        """The steer of the clean action: pure pursuit of the lane, which remembers nothing, so the
+        same as act(world)[2] without the rest of the work."""
         lookahead = max(4.0, 0.9 * world.speed)
         tx, ty, _ = world.path.point(world.s + lookahead)
         dx, dy = tx - world.x, ty - world.y

@@ -137,7 +137,7 @@ class _Run:
         executes it. Returns whether the episode goes on."""
         k, world = self.k, self.world
         if self.steer_expert is not None:
-            steer = self.steer_expert.act(world)[2]
+            steer = self.steer_expert.steer(world)
         done = world.outcome is not None or k == self.max_steps - 1
         if done and k > 0:
             executed = self._executed

@@ -15,7 +15,7 @@ signal ado_y: float        # ado position north, m
 signal ado_speed: float    # ado speed, m/s
 signal ado_visible: bool   # the ado is in the ego's line of sight (not hidden by a building)
 signal gap: float          # clearance between the ego's and the ado's boxes, m; <= 0 is contact
-signal collided: bool      # the ego has touched the ado or a building
+signal collided: bool      # the ego has touched the ado (leaving the road ends an episode first)
 
 param brake_limit = 0.4    # "abrupt" braking: 40% of the maximum; override with --set brake_limit=0.5
 const halt_speed = 0.05    # m/s; below this the ego has come to a stop

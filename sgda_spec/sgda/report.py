@@ -335,8 +335,12 @@ def markdown(results: dict[str, Any]) -> str:
         "",
         "## Compute",
         "",
-        f"Wall time of the last invocation: {results['wall_seconds']:.0f} s. "
-        "Time per phase, summed over jobs "
+        (
+            f"Wall time of the last invocation: {results['wall_seconds']:.0f} s. "
+            if results["wall_seconds"] is not None
+            else "This report was written without running anything (report only). "
+        )
+        + "Time per phase, summed over jobs "
         "(jobs run in parallel, so the sum exceeds the wall time):",
         "",
         "| Phase | Seconds |",
@@ -463,7 +467,7 @@ def write_report(
     config: ExperimentConfig,
     spec: Specification,
     *,
-    wall_seconds: float,
+    wall_seconds: float | None,
     job_seconds: dict[str, float],
     configured_seeds: Sequence[int] | None = None,
 ) -> dict[str, Any]:

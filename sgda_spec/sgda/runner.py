@@ -309,7 +309,7 @@ def _report_so_far(
         problem,
         dataclasses.replace(config, seeds=tuple(seeds)),
         spec,
-        wall_seconds=0.0,
+        wall_seconds=None,
         job_seconds={},
         configured_seeds=config.seeds,
     )

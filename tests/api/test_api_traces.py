@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import io
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
+from unittest import mock
 
 import hypothesis.extra.numpy as hnp
 import numpy as np
@@ -13,6 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from sgda_spec import traces as traces_module
 from sgda_spec.ast import SignalType
 from sgda_spec.errors import TraceError
 from sgda_spec.traces import Batch, TraceSet, _npz_members, collect, read_traces, snap_period
@@ -159,6 +161,7 @@ def test_bool_and_int_signals_accept_their_values() -> None:
      "trace: signal 'time': sample 2: non-uniform time: step 0.2 before this sample, but the typical step "
      "is 0.1\n  hint: monitors need uniform sampling; resample the trace or drop the time column"),
     ({"x": [1.0, 2.0], "y": [0.0] * 2, "time": [0.0, np.inf]}, "trace: signal 'time': sample 1: time is inf"),
+    ({"x": [1.0], "y": [0.0], "time": [np.nan]}, "trace: signal 'time': sample 0: time is nan"),
     ({"x": [1.0, 2.0], "y": [0.0] * 2, "time": [0.0, 1.0, 2.0]},
      "trace: signal 'time': sample 2: ragged trace: 3 samples, but signal 'x' has 2"),
 ])
@@ -205,6 +208,69 @@ def test_wrong_containers_are_type_errors() -> None:
         collected(3, signals=FLOATS)
     with pytest.raises(TypeError, match="trace 1 is a list"):
         collected([{"x": [1.0], "y": [1.0]}, [1.0]], signals=FLOATS)
+    with pytest.raises(TraceError, match="trace 0: signal 'x': sample 0: NaN value"):  # the earlier problem
+        collected([{"x": [np.nan], "y": [1.0]}, [1.0]], signals=FLOATS)
+
+
+def test_the_earliest_bad_trace_is_reported_across_slices(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(traces_module, "_SLICE_SAMPLES", 10)  # two traces a slice
+    good = {"x": np.zeros(5), "y": np.zeros(5), "time": np.arange(5) * 0.1}
+    traces: list[object] = [dict(good) for _ in range(20)]
+    traces[17] = {**good, "y": np.zeros(4)}
+    traces[15] = [1.0]
+    traces[13] = {**good, "x": np.array([0.0, 0.0, np.nan, 0.0, 0.0])}
+    traces[12] = {**good, "time": np.array([0.0, 0.1, 0.2, 0.2, 0.3])}
+    expected = [(TraceError, "trace 12: signal 'time': sample 3: time does not increase: 0.2 after 0.2"),
+                (TraceError, "trace 13: signal 'x': sample 2: NaN value"),
+                (TypeError, "trace 15 is a list, expected a mapping of signal name to 1-D array"),
+                (TraceError, "trace 17: signal 'y': sample 4: ragged trace: 4 samples, but signal 'x' has 5")]
+    for k, (kind, message) in zip((12, 13, 15, 17), expected, strict=True):
+        with pytest.raises(kind) as excinfo:
+            collected(traces, signals=FLOATS)
+        assert str(excinfo.value) == message
+        traces[k] = dict(good)
+    assert collected(traces, signals=FLOATS)[0] == 20
+
+
+@settings(max_examples=60, deadline=None)
+@given(lengths=st.lists(st.integers(1, 30), min_size=1, max_size=12),
+       periods=st.lists(st.sampled_from([0.05, 0.1, 1 / 30]), min_size=12, max_size=12),
+       timed=st.booleans(), slice_samples=st.sampled_from([1, 7, 40, 1 << 16]), reuse=st.booleans())
+def test_slices_and_reused_buffers_give_what_one_pass_gives(lengths: list[int], periods: list[float],
+                                                            timed: bool, slice_samples: int,
+                                                            reuse: bool) -> None:
+    rng = np.random.default_rng(len(lengths))
+    traces: list[dict[str, np.ndarray]] = []
+    for k, n in enumerate(lengths):
+        trace = {"x": rng.random(n), "y": rng.integers(0, 3, n)}
+        if timed:
+            trace["time"] = 3.0 + np.arange(n) * periods[k]
+        traces.append(trace)
+
+    def seen(batches: Iterator[Batch]) -> dict[int, tuple[float, str, list[float], list[float]]]:
+        # Copied out as each batch comes: with reuse, a batch's arrays are only good until the next.
+        out = {}
+        for batch in batches:
+            for row, k in enumerate(batch.rows.tolist()):
+                n = int(batch.lengths[row])
+                for column in batch.signals.values():
+                    assert np.all(column[row, n:] == column[row, n - 1])
+                out[k] = (batch.period, batch.names[row], batch.signals["x"][row, :n].tolist(),
+                          batch.signals["y"][row, :n].tolist())
+        return out
+
+    expected = seen(iter(collected(traces, signals=FLOATS)[1]))
+    with mock.patch.object(traces_module, "_SLICE_SAMPLES", slice_samples):
+        count, batches = collect(traces, signals=FLOATS, reuse=reuse)
+        assert count == len(traces)
+        got = seen(batches)
+    assert got == expected
+    assert sorted(got) == list(range(len(traces)))
+    for k, trace in enumerate(traces):
+        period, name, x, _ = got[k]
+        assert name == f"trace {k}" and x == trace["x"].tolist()
+        if timed and lengths[k] > 1:
+            assert period == periods[k]
 
 
 @settings(max_examples=40, deadline=None)

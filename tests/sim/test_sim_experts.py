@@ -5,6 +5,7 @@ import pytest
 from sim_cases import QUIET, cells, conditions
 
 from sim import EXPERT_NAMES, make_expert, rollout
+from sim.world import World
 
 # One condition per cell of specs/intersection.spec for each expert (bit 0: avoid_collisions holds,
 # bit 1: do_not_halt, bit 2: do_not_abruptly_brake), found among uniform-prior draws. They document
@@ -87,3 +88,14 @@ def test_expert_actions_are_deterministic_functions_of_the_conditions() -> None:
         # The seed only changes the learner's sensor noise: the expert drives the same.
         np.testing.assert_array_equal(a.labels, b.labels)
         assert not np.array_equal(a.observations, b.observations)
+
+
+@pytest.mark.parametrize("expert", EXPERT_NAMES)
+def test_steering_alone_is_the_steer_of_the_action(expert: str) -> None:
+    world = World(conditions(spawn_side="opposite", ado_maneuver="left", ego_maneuver="left"), seed=0)
+    driver = make_expert(expert)
+    driver.reset(world)
+    while world.outcome is None and world.step_index < 300:
+        action = driver.act(world)
+        assert driver.steer(world) == action[2]
+        world.step(*action)
