@@ -3,7 +3,6 @@ only place its exceptions are translated into ``SpecError``s with positions and 
 
 from __future__ import annotations
 
-import contextlib
 import difflib
 import functools
 import hashlib
@@ -12,7 +11,6 @@ import math
 import os
 import re
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -84,24 +82,25 @@ def lark_parser() -> Lark:
     """The compiled grammar, built once per process. Building it (LALR tables) takes about ten times
     as long as loading it, so the built parser is kept in a file under the user's cache directory
     (``$SGDA_SPEC_CACHE_DIR``, else ``$XDG_CACHE_HOME/sgda-spec`` or ``~/.cache/sgda-spec``, or
-    ``%LOCALAPPDATA%\\sgda-spec`` on Windows), named by a hash of the grammar, the options and the lark
-    and Python versions, so a changed grammar or upgrade never loads a stale parser."""
+    ``%LOCALAPPDATA%\\sgda-spec`` on Windows; an empty ``$SGDA_SPEC_CACHE_DIR`` turns it off)."""
     grammar = _grammar_text()
     path = _cache_file(grammar)
     if path is not None:
         try:
-            with path.open("rb") as file:
-                return Lark.load(file)
-        except Exception:  # none yet, or unreadable (a torn write, an old format): build it anew
-            pass
-    parser = Lark(grammar, **_LARK_OPTIONS)
-    if path is not None:
-        _store(parser, path)
-    return parser
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError:  # no cache directory to be had: build the parser in every process
+            path = None
+    if path is None:
+        return Lark(grammar, **_LARK_OPTIONS)
+    # lark loads the file if its first line matches a hash of the grammar, the options and the lark
+    # and Python versions, and otherwise (no file yet, a stale or torn one) builds the parser and
+    # writes the file; cache_grammar keeps the grammar in it, so a loaded parser is a built one.
+    return Lark(grammar, cache=str(path), cache_grammar=True, **_LARK_OPTIONS)
 
 
 def _cache_file(grammar: str) -> Path | None:
-    """The cache file for this grammar, or None if there is no cache directory."""
+    """The cache file for this grammar (one per grammar, so that versions side by side do not
+    overwrite each other's), or None if there is no cache directory."""
     root = os.environ.get(CACHE_DIR_VARIABLE)
     if root is None:
         base = os.environ.get("LOCALAPPDATA") if sys.platform == "win32" else os.environ.get("XDG_CACHE_HOME")
@@ -113,28 +112,9 @@ def _cache_file(grammar: str) -> Path | None:
         root = os.path.join(base, "sgda-spec")
     if not root:
         return None
-    key = hashlib.sha256(repr((grammar, sorted(_LARK_OPTIONS.items()), lark.__version__,
-                               sys.version_info[:2])).encode()).hexdigest()[:24]
+    key = hashlib.sha256(repr(("lark cache with grammar", grammar, sorted(_LARK_OPTIONS.items()),
+                               lark.__version__, sys.version_info[:2])).encode()).hexdigest()[:24]
     return Path(root) / f"parser-{key}.pickle"
-
-
-def _store(parser: Lark, path: Path) -> None:
-    # Written to a temporary file and renamed, so that another process never reads half a file.
-    temporary: str | None = None
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile("wb", dir=path.parent, prefix=f".{path.name}.",
-                                         delete=False) as file:
-            temporary = file.name
-            parser.save(file)
-        os.replace(temporary, path)
-        temporary = None
-    except OSError:  # a read-only or full disk: build the parser in every process instead
-        pass
-    finally:
-        if temporary is not None:
-            with contextlib.suppress(OSError):
-                os.remove(temporary)
 
 
 def _grammar_text() -> str:

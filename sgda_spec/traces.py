@@ -3,9 +3,13 @@ into float64 batches of one sampling period each, which is what the monitors run
 
 A trace is a mapping of signal name to a 1-D array, plus an optional ``"time"`` column. Keys that are
 not signals a formula reads are ignored, so simulator episodes that also hold observations, actions or
-metadata are accepted as they are. Traces are stacked into padded ``(N, T)`` batches before any check
-runs, so validating ten thousand traces costs a few numpy calls per distinct length, not a Python
-loop over traces.
+metadata are accepted as they are.
+
+Traces are taken in slices of the caller's order: each slice's columns are laid end to end, signal by
+signal, checked (NaN, int and bool values, time steps) and cut into padded ``(n, T)`` batches with a
+fixed number of numpy calls, so validating ten thousand traces has no Python loop over traces or
+samples beyond key lookups. Only a slice in which some trace is malformed is looked at trace by trace,
+which is how every error names the earliest bad trace, its signal and its sample.
 """
 
 from __future__ import annotations
@@ -64,13 +68,60 @@ class Batch:
 
     ``signals`` maps each signal to an ``(n, T)`` float64 array whose samples past a row's length repeat
     the row's last sample; ``lengths`` (n,) holds the true lengths, ``rows`` (n,) each row's position
-    in the caller's collection and ``names`` what errors call each row."""
+    in the caller's collection and ``names`` what errors call each row (made when asked for)."""
 
     signals: dict[str, FloatArray]
     lengths: IntArray
     rows: IntArray
     period: float
-    names: tuple[str, ...]
+    names: Sequence[str]
+
+
+class _Numbered(Sequence[str]):
+    """The names of traces the caller did not name, ``trace 0``, ``trace 1``, ..., made when an
+    error or a batch asks for one rather than ten thousand at a time."""
+
+    __slots__ = ("_count",)
+
+    def __init__(self, count: int) -> None:
+        self._count = count
+
+    def __len__(self) -> int:
+        return self._count
+
+    @overload
+    def __getitem__(self, index: int) -> str: ...
+    @overload
+    def __getitem__(self, index: slice) -> list[str]: ...
+
+    def __getitem__(self, index: int | slice) -> str | list[str]:
+        if isinstance(index, slice):
+            return [f"trace {k}" for k in range(*index.indices(self._count))]
+        if not -self._count <= index < self._count:
+            raise IndexError(f"trace {index} of {self._count}")
+        return f"trace {index % self._count}"
+
+
+class _Picked(Sequence[str]):
+    """``names[rows[i]]`` for each i: a batch's names, looked up when asked for."""
+
+    __slots__ = ("_names", "_rows")
+
+    def __init__(self, names: Sequence[str], rows: IntArray) -> None:
+        self._names, self._rows = names, rows
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    @overload
+    def __getitem__(self, index: int) -> str: ...
+    @overload
+    def __getitem__(self, index: slice) -> list[str]: ...
+
+    def __getitem__(self, index: int | slice) -> str | list[str]:
+        if isinstance(index, slice):
+            return [self._names[row] for row in self._rows[index].tolist()]
+        return self._names[int(self._rows[index])]
 
 
 class TraceSet(Sequence[Mapping[str, np.ndarray]]):
@@ -137,7 +188,7 @@ def collect(traces: object, *, signals: Mapping[str, SignalType],
     if isinstance(traces, TraceSet):
         return len(traces), _from_sequence(traces, traces.names, signals, reuse)
     if isinstance(traces, Sequence) and not isinstance(traces, str | bytes):
-        return len(traces), _from_sequence(traces, [f"trace {k}" for k in range(len(traces))], signals, reuse)
+        return len(traces), _from_sequence(traces, _Numbered(len(traces)), signals, reuse)
     raise TypeError(
         "expected a trace (a mapping of signal name to 1-D array), a sequence of traces, or a mapping "
         f"of signal name to (N, T) array with 'lengths'; got {type(traces).__name__}"
@@ -224,6 +275,7 @@ def _ragged(name: str, signal: str, got: int, first: str, length: int) -> TraceE
 
 def _from_sequence(traces: Sequence[Any], names: Sequence[str], signals: Mapping[str, SignalType],
                    reuse: bool) -> Iterator[Batch]:
+    """The batches of a sequence of traces (see ``collect``), slice by slice."""
     needed = sorted(signals)
     held, scratch = _Held(), _Scratch()
     plan = _plan(traces, needed)
@@ -262,10 +314,13 @@ def _sequence_slice(traces: Sequence[Any], start: int, stop: int, gathered: _Gat
     layout = _Layout(_starts(lengths), lengths, rows, names)
     for signal in needed:
         _check_values(values[signal], signals[signal], signal, layout, problems)
-    periods = np.ones(len(lengths))
-    if time is not None:
-        own = (layout if len(timed) == len(lengths)
-               else _Layout(_starts(lengths[timed]), lengths[timed], rows[timed], names))
+    if time is None:
+        periods = np.ones(len(lengths))
+    elif len(timed) == len(lengths):
+        periods = _periods(time, layout, problems, scratch)
+    else:
+        periods = np.ones(len(lengths))
+        own = _Layout(_starts(lengths[timed]), lengths[timed], rows[timed], names)
         periods[timed] = _periods(time, own, problems, scratch)
     problems.raise_first()
     return held.batches(values, layout, periods)
@@ -290,7 +345,8 @@ def _first_length(traces: Sequence[Any], needed: Sequence[str]) -> int:
 def _plan(traces: Sequence[Any], needed: Sequence[str]) -> tuple[dict[str, Sequence[Any]], IntArray] | None:
     """Every trace's columns, key by key, and the traces' lengths, with no Python work per trace
     beyond C-level key lookups and ``len``. None if any trace is in doubt (not a mapping, a missing
-    key, a time column in some traces only, ragged or empty); its slice is then checked one by one."""
+    key, a time column in some traces only, ragged or empty): the traces are then checked one by
+    one, slice by slice."""
     count = len(traces)
     if not needed or not count or not all(issubclass(kind, Mapping) for kind in set(map(type, traces))):
         return None
@@ -345,8 +401,9 @@ def _concatenated(columns: Mapping[str, Sequence[Any]], lengths: IntArray, start
 
 
 class _Scratch:
-    """Buffers reused from slice to slice for arrays that never leave a slice (time columns and
-    their steps): fresh memory costs more than the work done on it here (page faults)."""
+    """Buffers reused from slice to slice, by name: for arrays that never leave a slice (time
+    columns and their steps), and with ``collect(reuse=True)`` for the batches' signal columns.
+    Fresh memory costs more than the work done on it here (page faults)."""
 
     __slots__ = ("_buffers",)
 
@@ -362,7 +419,7 @@ class _Scratch:
 
 def _gathered_one_by_one(traces: Sequence[Any], start: int, names: Sequence[str], needed: Sequence[str],
                          problems: _Earliest) -> _Gathered:
-    """As ``_gathered`` for the traces at ``start..`` of the caller's collection, checking each
+    """As ``_concatenated`` for the traces at ``start..`` of the caller's collection, checking each
     trace's shape in turn; the traces before the first bad one are gathered, so that value problems
     in earlier traces can still be reported first."""
     columns: list[list[np.ndarray]] = []
@@ -464,8 +521,8 @@ def _from_columns(columns: Mapping[Any, Any],
     if shape is not None and shape[0] != n:
         raise TraceError(f"lengths has {n} entries, but the columns have {shape[0]} rows",
                          file=name, signal=LENGTHS)
-    names = [f"trace {k}" for k in range(n)]
-    for k in np.flatnonzero((lengths < 1) | (lengths > width)):
+    names = _Numbered(n)
+    for k in np.flatnonzero((lengths < 1) | (lengths > width)).tolist():
         if lengths[k] < 1:
             raise TraceError(f"empty trace: length {lengths[k]}", file=names[k])
         raise TraceError(f"length {lengths[k]} exceeds the {width} columns", file=names[k], signal=LENGTHS)
@@ -532,12 +589,6 @@ class _Layout:
     rows: IntArray
     names: Sequence[str]
 
-    def row_names(self) -> tuple[str, ...]:
-        first, count = int(self.rows[0]), len(self.rows)
-        if int(self.rows[-1]) - first == count - 1:  # consecutive rows (they increase): one slice
-            return tuple(self.names[first: first + count])
-        return tuple(self.names[row] for row in self.rows.tolist())
-
     def error(self, index: int, message: str, *, signal: str, offset: int = 0,
               hint: str | None = None) -> tuple[int, TraceError]:
         """The caller's row of flat sample ``index`` and an error naming that trace and sample."""
@@ -599,19 +650,15 @@ def _periods(stamps: FloatArray, layout: _Layout, problems: _Earliest, scratch: 
     none), vectorised over traces laid out flat. The steps must be uniform: within 1% of the trace's
     median step, so that a bad step is blamed on itself and not on its neighbours."""
     starts, lengths = layout.starts, layout.lengths
-    periods = np.full(len(lengths), math.nan)
-    every = bool(lengths.min() > 1)  # the usual case, with fewer steps below
+    every = bool(lengths.min() > 1)  # the usual case: no one-sample traces
     timed = np.arange(len(lengths)) if every else np.flatnonzero(lengths > 1)
-    # Traces that may hold a non-finite time: one-sample traces whose time is, and traces with a
-    # non-finite step (every step next to an infinite or NaN time is one). Only those are searched.
-    suspicious: list[IntArray] = []
-    if not every:
-        single = np.flatnonzero(lengths == 1)
-        suspicious.append(single[~np.isfinite(stamps[starts[single]])])
+    first = starts if every else starts[timed]
+    span = (lengths if every else lengths[timed]) - 1  # steps per trace
+    last = first + span
+    steps = smallest = spread = None
+    uniform = True
     if timed.size:
         steps = np.subtract(stamps[1:], stamps[:-1], out=scratch.get("steps", len(stamps) - 1))
-        first = starts if every else starts[timed]
-        last = first + (lengths if every else lengths[timed]) - 1
         # reduceat reduces from each index to the next: with the indices [first_0, last_0, first_1,
         # ...] every even entry covers one trace's steps (first_k up to last_k - 1) and every odd
         # entry the step between two traces, which is dropped (as is an index past the last step).
@@ -619,50 +666,63 @@ def _periods(stamps: FloatArray, layout: _Layout, problems: _Earliest, scratch: 
         bounds[0::2], bounds[1::2] = first, last
         bounds = bounds[:-1] if bounds[-1] == len(steps) else bounds
         smallest = np.minimum.reduceat(steps, bounds)[::2]
-        largest = np.maximum.reduceat(steps, bounds)[::2]
-        spread = largest - smallest  # finite if both are (or the trace is looked at in vain)
-        finite = np.isfinite(spread)
-        if not finite.all():
-            suspicious.append(timed[~finite])
-    if suspicious and any(part.size for part in suspicious):
-        for position in np.sort(np.concatenate(suspicious)).tolist():
-            own = stamps[starts[position]: starts[position] + lengths[position]]
-            index = _first(~np.isfinite(own))
-            if index is not None:
-                problems.add(*layout.error(int(starts[position]) + index, f"time is {own[index]:g}",
-                                           signal=TIME))
-                break
-    if not timed.size:
-        return periods
-    # A trace with a non-finite time (reported above, before anything else about it) has NaN steps,
-    # which these comparisons treat as neither decreasing nor uneven.
-    decreasing = smallest <= 0
-    # If a trace's widest and narrowest steps are within 1% of each other, so are all its steps of
-    # its median; the median is computed only for traces that fail this.
-    spreading = spread > UNIFORM_TOLERANCE * smallest
-    if decreasing.any():
-        position = int(np.argmax(decreasing))
-        start = int(first[position])
-        at = start + int(np.argmax(steps[start: int(last[position])] <= 0))
-        problems.add(*layout.error(at, f"time does not increase: {stamps[at + 1]:g} after {stamps[at]:g}",
-                                   signal=TIME, offset=1))
-    for position in np.flatnonzero(spreading).tolist() if spreading.any() else ():
-        own = steps[int(first[position]): int(last[position])]
-        typical = float(np.median(own))
-        uneven = _first(np.abs(own - typical) > UNIFORM_TOLERANCE * typical)
-        if uneven is not None:
-            at = int(first[position]) + uneven
-            problems.add(*layout.error(
-                at, f"non-uniform time: step {steps[at]:g} before this sample, but the typical step is "
-                    f"{typical:g}", signal=TIME, offset=1,
-                hint="monitors need uniform sampling; resample the trace or drop the time column"))
-            break
-    mean = (stamps[last] - stamps[first]) / (last - first)
+        spread = np.maximum.reduceat(steps, bounds)[::2] - smallest
+        # Every step positive and within 1% of the trace's smallest: then all of them are within 1%
+        # of its median too, and no time is infinite or NaN (the steps next to one are not finite).
+        uniform = bool(((smallest > 0) & (spread <= UNIFORM_TOLERANCE * smallest)).all())
+    if not (every and uniform):
+        _time_problems(stamps, layout, timed, steps, smallest, spread, problems)
+    mean = (stamps[last] - stamps[first]) / span
+    periods = np.full(len(lengths), math.nan)
     # One snap per distinct period, not per trace.
     distinct, inverse = _distinct(mean)
     snapped = np.array([snap_period(p) if p > 0 else math.nan for p in distinct.tolist()])
     periods[timed] = snapped[inverse]
     return periods
+
+
+def _time_problems(stamps: FloatArray, layout: _Layout, timed: IntArray, steps: FloatArray | None,
+                   smallest: FloatArray | None, spread: FloatArray | None, problems: _Earliest) -> None:
+    """Finds what ``_periods`` saw is wrong with some time column: the earliest non-finite time,
+    the earliest step that does not increase, and the earliest non-uniform step."""
+    starts, lengths = layout.starts, layout.lengths
+    # Traces that may hold a non-finite time: one-sample traces whose time is, and traces with a
+    # non-finite step (every step next to an infinite or NaN time is one). Only those are searched.
+    single = np.flatnonzero(lengths == 1)
+    suspicious = [single[~np.isfinite(stamps[starts[single]])]]
+    if steps is None or smallest is None or spread is None:
+        steps = smallest = spread = np.zeros(0)
+    else:
+        suspicious.append(timed[~np.isfinite(spread)])  # finite if both bounds are (or in vain)
+    for position in np.sort(np.concatenate(suspicious)).tolist():
+        own = stamps[starts[position]: starts[position] + lengths[position]]
+        index = _first(~np.isfinite(own))
+        if index is not None:
+            problems.add(*layout.error(int(starts[position]) + index, f"time is {own[index]:g}", signal=TIME))
+            break
+    # A trace with a non-finite time (reported above, before anything else about it) has NaN steps,
+    # which these comparisons treat as neither decreasing nor uneven.
+    first = starts[timed]
+    decreasing = np.flatnonzero(smallest <= 0)
+    if decreasing.size:
+        start = int(first[decreasing[0]])
+        at = start + int(np.argmax(steps[start: start + int(lengths[timed[decreasing[0]]]) - 1] <= 0))
+        problems.add(*layout.error(at, f"time does not increase: {stamps[at + 1]:g} after {stamps[at]:g}",
+                                   signal=TIME, offset=1))
+    # A trace whose widest and narrowest steps are within 1% of each other is uniform; for the
+    # others, each step is compared with the trace's median.
+    for position in np.flatnonzero(spread > UNIFORM_TOLERANCE * smallest).tolist():
+        start = int(first[position])
+        own = steps[start: start + int(lengths[timed[position]]) - 1]
+        typical = float(np.median(own))
+        uneven = _first(np.abs(own - typical) > UNIFORM_TOLERANCE * typical)
+        if uneven is not None:
+            at = start + uneven
+            problems.add(*layout.error(
+                at, f"non-uniform time: step {steps[at]:g} before this sample, but the typical step is "
+                    f"{typical:g}", signal=TIME, offset=1,
+                hint="monitors need uniform sampling; resample the trace or drop the time column"))
+            break
 
 
 def snap_period(period: float) -> float:
@@ -703,10 +763,10 @@ class _Held:
         self.layouts: list[_Layout] = []
 
     def batches(self, values: Mapping[str, FloatArray], layout: _Layout, periods: FloatArray) -> list[Batch]:
-        unknown = np.isnan(periods)
-        if not unknown.any():
+        if not math.isnan(periods.min()):  # no unknown period
             self.known.append(periods)
             return _assemble(values, layout, periods)
+        unknown = np.isnan(periods)
         held, rest = np.flatnonzero(unknown), np.flatnonzero(~unknown)
         self.known.append(periods[rest])
         self.values.append({signal: column[layout.starts[held]] for signal, column in values.items()})
@@ -750,7 +810,7 @@ def _assemble(values: Mapping[str, FloatArray], layout: _Layout, periods: FloatA
         # The usual case: traces of one length and period laid out one after another, so the flat
         # columns are the batch.
         return [Batch({signal: v.reshape(count, width) for signal, v in values.items()}, lengths, layout.rows,
-                      float(periods[0]), layout.row_names())]
+                      float(periods[0]), _Picked(layout.names, layout.rows))]
     batches: list[Batch] = []
     distinct, inverse = _distinct(periods)
     for k, period in enumerate(distinct.tolist()):
@@ -766,8 +826,7 @@ def _assemble(values: Mapping[str, FloatArray], layout: _Layout, periods: FloatA
             take = layout.starts[group][:, None] + np.minimum(np.arange(width), lengths[group][:, None] - 1)
             block = {signal: v[take] for signal, v in values.items()}
             rows = layout.rows[group]
-            batches.append(Batch(block, lengths[group], rows, float(period),
-                                 tuple(layout.names[row] for row in rows.tolist())))
+            batches.append(Batch(block, lengths[group], rows, float(period), _Picked(layout.names, rows)))
             lo = hi
     return batches
 

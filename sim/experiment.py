@@ -107,10 +107,10 @@ def _environment(expert: str, maneuver: str, noise: float, learn_steering: bool)
     )
 
 
-def _specification(path: str, params: tuple[tuple[str, float], ...]) -> Any:
+def _specification(text: str, source: str, params: tuple[tuple[str, float], ...]) -> Any:
     import sgda_spec
 
-    return sgda_spec.load_spec(path, params=dict(params))
+    return sgda_spec.parse_spec(text, source=source, params=dict(params))
 
 
 def default_spec() -> Path:
@@ -149,7 +149,8 @@ def intersection_problem(
     fixed = tuple(sorted((params or {}).items()))
     return Problem(
         environment=functools.partial(_environment, expert, maneuver, float(noise), steering),
-        specification=functools.partial(_specification, str(path), fixed),
+        # The text, not the path: every job of a run parses the same spec, even if the file changes.
+        specification=functools.partial(_specification, text, str(path), fixed),
         description={
             "environment": "sim.intersection",
             "simulator_sha256": simulator_fingerprint(),

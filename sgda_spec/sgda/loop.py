@@ -129,7 +129,8 @@ class Problem:
     Fields:
         environment: builds the environment (must pickle, e.g. a module-level function or a
             functools.partial of one, when the run uses worker processes).
-        specification: builds the specification (same requirement).
+        specification: builds the specification (same requirement). Every job calls both, so they
+            must build the same thing every time: capture a spec's text, not its path.
         description: JSON-serialisable identity of the problem (simulator, expert, maneuver, spec
             text, ...), stored in the run directory: resuming with a different one is refused.
         action_columns: the action columns the learner learns (all when None); the environment fills

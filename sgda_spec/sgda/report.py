@@ -232,6 +232,11 @@ def markdown(results: dict[str, Any]) -> str:
             if list(results.get("configured_seeds", seeds)) != list(seeds)
             else []
         ),
+        *(
+            [f"Built from the stored results; changed since the run: {', '.join(results['changed_since'])}."]
+            if results.get("changed_since")
+            else []
+        ),
         "",
         "## Overall",
         "",
@@ -470,14 +475,17 @@ def write_report(
     wall_seconds: float | None,
     job_seconds: dict[str, float],
     configured_seeds: Sequence[int] | None = None,
+    changed_since: Sequence[str] = (),
 ) -> dict[str, Any]:
     """Writes results.json, report.md and the plots under ``root/report``. ``wall_seconds`` and
     ``job_seconds`` describe the last invocation (jobs it did not have to run are absent). With
-    ``configured_seeds``, ``config.seeds`` is the subset evaluated so far of an unfinished run."""
+    ``configured_seeds``, ``config.seeds`` is the subset evaluated so far of an unfinished run;
+    ``changed_since`` names the fingerprints that differ now from the run's (report only)."""
     results = collect(root, problem, config, spec)
     results["wall_seconds"] = wall_seconds
     results["job_seconds"] = job_seconds
     results["configured_seeds"] = list(config.seeds if configured_seeds is None else configured_seeds)
+    results["changed_since"] = list(changed_since)
     directory = root / "report"
     directory.mkdir(exist_ok=True)
     store.write_json(directory / "results.json", results)

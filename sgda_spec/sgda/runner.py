@@ -60,21 +60,28 @@ def _differences(old: Any, new: Any, prefix: str = "") -> list[str]:
     return [] if old == new else [f"{prefix[:-1]}: {json.dumps(old)} there, {json.dumps(new)} now"]
 
 
-def check_run_dir(run_dir: Path, expected: dict[str, Any]) -> bool:
-    """Whether ``run_dir`` holds a run to resume; raises ConfigError if it holds another configuration."""
+FINGERPRINT_SUFFIX = "_sha256"
+"""Problem description fields ending so are fingerprints of code or files (simulator source, spec
+text): a run never resumes across a change of one, but its stored results can still be reported."""
+
+
+def _stored_manifest(run_dir: Path) -> dict[str, Any] | None:
+    """The manifest of the run in ``run_dir``, or None if there is none (an absent or empty directory)."""
     path = run_dir / _MANIFEST
     if not path.exists():
         if run_dir.exists() and any(entry.name != ".lock" for entry in run_dir.iterdir()):
             raise ConfigError(
                 f"run directory {run_dir} is not empty and holds no {_MANIFEST}; choose another"
             )
-        return False
+        return None
     try:
-        found = store.read_json(path)
+        found: dict[str, Any] = store.read_json(path)
     except (OSError, ValueError) as exc:
         raise ConfigError(f"cannot read {path}: {exc}") from None
-    # Round-trip through JSON so tuples and lists compare equal.
-    differences = _differences(found, json.loads(json.dumps(expected)))
+    return found
+
+
+def _refuse(run_dir: Path, differences: list[str]) -> None:
     if differences:
         shown = "; ".join(differences[:3]) + (
             f"; and {len(differences) - 3} more" if len(differences) > 3 else ""
@@ -83,6 +90,16 @@ def check_run_dir(run_dir: Path, expected: dict[str, Any]) -> bool:
             f"run directory {run_dir} holds a different configuration ({shown}); "
             "pass another run directory or delete this one"
         )
+
+
+def check_run_dir(run_dir: Path, expected: dict[str, Any]) -> bool:
+    """Whether ``run_dir`` holds a run of ``expected`` to resume (False: no run there yet); raises
+    ConfigError if it holds another configuration."""
+    found = _stored_manifest(run_dir)
+    if found is None:
+        return False
+    # Round-trip through JSON so tuples and lists compare equal.
+    _refuse(run_dir, _differences(found, json.loads(json.dumps(expected))))
     return True
 
 
@@ -296,22 +313,30 @@ def _run_workers(planner: Planner, display: _Display, workers: int) -> None:
 
 
 def _report_so_far(
-    root: Path, problem: Problem, config: ExperimentConfig, spec: Any, n_cells: int, *, resume: bool
+    root: Path, problem: Problem, config: ExperimentConfig, spec: Any, n_cells: int
 ) -> dict[str, Any]:
-    if not resume:
+    """The report of the seeds evaluated so far, from the stored results. Fingerprints (simulator
+    source, spec text) may have changed since the run: nothing is simulated here, and the report says so."""
+    found = _stored_manifest(root)
+    if found is None:
         raise ConfigError(f"there is no run of this configuration in {root}")
-    planner = Planner(loop._Context(problem, config, str(root)), n_cells=n_cells, lookahead=1)
+    differences = _differences(found, json.loads(json.dumps(manifest(problem, config))))
+    changed = [d.split(":")[0] for d in differences if d.split(":")[0].endswith(FINGERPRINT_SUFFIX)]
+    _refuse(root, [d for d in differences if not d.split(":")[0].endswith(FINGERPRINT_SUFFIX)])
+    stored = dataclasses.replace(problem, description=found["problem"])
+    planner = Planner(loop._Context(stored, config, str(root)), n_cells=n_cells, lookahead=1)
     seeds = planner.evaluated_seeds()
     if not planner.test_done or not seeds:
         raise ConfigError(f"nothing to report yet: no seed of the run in {root} has been evaluated")
     return report.write_report(
         root,
-        problem,
+        stored,
         dataclasses.replace(config, seeds=tuple(seeds)),
         spec,
         wall_seconds=None,
         job_seconds={},
         configured_seeds=config.seeds,
+        changed_since=changed,
     )
 
 
@@ -342,10 +367,10 @@ def run_experiment(
             f"{config.test_min_per_cell} in each of "
             f"{n_cells} cells"
         )
+    if report_only:
+        return _report_so_far(root, problem, config, spec, n_cells)
     expected = manifest(problem, config)
     resume = check_run_dir(root, expected)
-    if report_only:
-        return _report_so_far(root, problem, config, spec, n_cells, resume=resume)
     root.mkdir(parents=True, exist_ok=True)
     with _locked(root):
         if not resume:

@@ -38,32 +38,36 @@ def outcome() -> tuple[list[tuple[object, ...]], str]:
     return declarations, str(excinfo.value)
 
 
-def refuse_to_build(*args: object, **kwargs: object) -> None:
-    raise AssertionError("the parser was built, not loaded from the cache")
+def loaded() -> bool:
+    """Whether this process's parser was loaded from the cache rather than built."""
+    return parser_module.lark_parser().source_path == "<deserialized>"
 
 
-def test_a_warm_parse_loads_the_cached_parser_and_agrees_with_a_cold_one(
-        fresh: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_warm_parse_loads_the_cached_parser_and_agrees_with_a_cold_one(fresh: Path) -> None:
     cold = outcome()
+    assert not loaded()
     (cached,) = fresh.glob("parser-*.pickle")
     parser_module.lark_parser.cache_clear()  # as in a new process
-    monkeypatch.setattr(parser_module.Lark, "__init__", refuse_to_build)
     assert outcome() == cold
+    assert loaded()
     assert cold[1].startswith("bad.spec:2:24: unexpected ')'") and len(cold[0]) > 5
     assert unparse(parser_module.parse_formula(Source("f", "always[0:2] (x > 1)"))) == "always[0:2] (x > 1)"
-    assert list(fresh.iterdir()) == [cached]  # no stray temporary files
+    # The grammar comes along, for tools that need it (hypothesis.extra.lark, say).
+    assert parser_module.lark_parser().grammar is not None
+    assert list(fresh.iterdir()) == [cached]
 
 
-def test_a_torn_cache_file_is_rebuilt_and_replaced(fresh: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_torn_cache_file_is_rebuilt_and_replaced(fresh: Path) -> None:
     cold = outcome()
     (cached,) = fresh.glob("parser-*.pickle")
     whole = cached.read_bytes()
     cached.write_bytes(whole[: len(whole) // 2])
     parser_module.lark_parser.cache_clear()
     assert outcome() == cold
+    assert not loaded()
     parser_module.lark_parser.cache_clear()
-    monkeypatch.setattr(parser_module.Lark, "__init__", refuse_to_build)
-    assert outcome() == cold  # loaded from the file written anew
+    assert outcome() == cold
+    assert loaded()  # from the file written anew
 
 
 def test_the_cache_file_is_named_by_the_grammar(fresh: Path) -> None:
@@ -82,3 +86,4 @@ def test_no_cache_when_disabled_or_unwritable(fresh: Path, monkeypatch: pytest.M
     monkeypatch.setenv(parser_module.CACHE_DIR_VARIABLE, str(blocker / "cache"))
     parser_module.lark_parser.cache_clear()
     assert outcome() == cold
+    assert not loaded()
