@@ -357,13 +357,14 @@ def _plan(traces: Sequence[Any], needed: Sequence[str]) -> tuple[dict[str, Seque
     try:
         rows = list(map(operator.itemgetter(*keys), traces)) if len(keys) > 1 else [
             (trace[keys[0]],) for trace in traces]
-        lengths = np.fromiter(map(len, itertools.chain.from_iterable(rows)), dtype=np.int64,
-                              count=count * len(keys)).reshape(count, len(keys))
+        columns: dict[str, Sequence[Any]] = dict(zip(keys, zip(*rows, strict=True), strict=True))
+        # Lists of ints compare in C: cheaper than arrays of the lengths, key by key.
+        first, *others = (list(map(len, column)) for column in columns.values())
     except (KeyError, TypeError):  # a missing key (or time), or a column without a length
         return None
-    if (lengths != lengths[:, :1]).any() or lengths.min() < 1:
+    if any(lengths != first for lengths in others) or min(first) < 1:
         return None
-    return dict(zip(keys, zip(*rows, strict=True), strict=True)), lengths[:, 0].copy()
+    return columns, np.array(first, dtype=np.int64)
 
 
 def _slice_bounds(lengths: IntArray) -> list[tuple[int, int]]:
