@@ -197,6 +197,17 @@ def _marks(holds: Sequence[bool]) -> str:
     return "".join("✓" if h else "✗" for h in holds)
 
 
+def _invocations(invocations: Sequence[dict[str, Any]]) -> str:
+    if not invocations:
+        return ""
+    walls = ", ".join(
+        f"{i['wall_seconds']:.0f} s ({i['workers']} workers, from {i['started']}"
+        f"{'' if i.get('completed', True) else ', interrupted'})"
+        for i in invocations
+    )
+    return f"Invocations that ran jobs: {walls}. "
+
+
 def _best(values: Sequence[float | None], *, high: bool) -> set[int]:
     finite = [(v, i) for i, v in enumerate(values) if v is not None]
     if not finite:
@@ -345,6 +356,7 @@ def markdown(results: dict[str, Any]) -> str:
             if results["wall_seconds"] is not None
             else "This report was written without running anything (report only). "
         )
+        + _invocations(results.get("invocations", []))
         + "Time per phase, summed over jobs "
         "(jobs run in parallel, so the sum exceeds the wall time):",
         "",
@@ -486,6 +498,8 @@ def write_report(
     results["job_seconds"] = job_seconds
     results["configured_seeds"] = list(config.seeds if configured_seeds is None else configured_seeds)
     results["changed_since"] = list(changed_since)
+    invocations = root / "invocations.json"
+    results["invocations"] = store.read_json(invocations) if invocations.exists() else []
     directory = root / "report"
     directory.mkdir(exist_ok=True)
     store.write_json(directory / "results.json", results)

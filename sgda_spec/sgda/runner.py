@@ -312,6 +312,23 @@ def _run_workers(planner: Planner, display: _Display, workers: int) -> None:
             q.cancel_join_thread()
 
 
+def _record_invocation(
+    root: Path, started: str, wall: float, workers: int, jobs: dict[str, float], *, completed: bool
+) -> None:
+    path = root / "invocations.json"
+    invocations = store.read_json(path) if path.exists() else []
+    invocations.append(
+        {
+            "started": started,
+            "wall_seconds": wall,
+            "workers": workers,
+            "completed": completed,
+            "job_seconds": jobs,
+        }
+    )
+    store.write_json(path, invocations)
+
+
 def _report_so_far(
     root: Path, problem: Problem, config: ExperimentConfig, spec: Any, n_cells: int
 ) -> dict[str, Any]:
@@ -384,20 +401,21 @@ def run_experiment(
         enabled = sys.stderr.isatty() if progress is None else progress
         emit = None if log is None else (lambda line: print(line, file=log, flush=True))
         display = _Display(remaining, enabled=enabled, log=emit)
+        started = time.strftime("%Y-%m-%d %H:%M:%S")
         start = time.perf_counter()
+        completed = False
         try:
             if workers == 0:
                 _run_inline(planner, display)
             else:
                 _run_workers(planner, display, workers)
+            completed = True
         finally:
             display.close()
+            wall = time.perf_counter() - start
+            # Kept apart from the report (which a later report-only call rewrites), interrupted ones too.
+            _record_invocation(root, started, wall, workers, display.durations, completed=completed)
         results = report.write_report(
-            root,
-            problem,
-            config,
-            spec,
-            wall_seconds=time.perf_counter() - start,
-            job_seconds=display.durations,
+            root, problem, config, spec, wall_seconds=wall, job_seconds=display.durations
         )
     return results

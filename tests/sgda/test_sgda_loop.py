@@ -235,6 +235,11 @@ def test_resume_after_a_kill_and_after_a_crash_gives_the_uninterrupted_results(
     # Only what was missing was redone: ind-props' second round and the uniform baseline.
     demos = sum(1 for kind, _, _ in Recording.log if kind == "demonstration")
     assert demos == CONFIG.selected + CONFIG.rounds * CONFIG.selected
+    # The crashed invocation's time is kept beside the finished one's (a SIGKILL leaves no record).
+    invocations = resumed["invocations"]
+    assert [i["completed"] for i in invocations] == [False, True]
+    assert all(i["wall_seconds"] > 0 and i["workers"] == 0 for i in invocations)
+    assert "interrupted" in (run_dir / "report" / "report.md").read_text()
 
 
 def test_a_run_directory_of_another_configuration_is_refused_before_any_work(
@@ -263,6 +268,9 @@ def test_report_only_runs_nothing(reference: tuple[Path, dict[str, Any], Any], t
     root, results, _ = reference
     again = run_experiment(toy.problem(), CONFIG, root, workers=0, progress=False, report_only=True)
     assert comparable(json.loads(json.dumps(again, default=lambda o: o.tolist()))) == comparable(results)
+    # The report is rewritten without a wall time of its own, but the run's invocations stay on record.
+    assert again["wall_seconds"] is None
+    assert again["invocations"] == results["invocations"] and len(results["invocations"]) == 1
     with pytest.raises(ConfigError, match="there is no run of this configuration"):
         run_experiment(toy.problem(), CONFIG, tmp_path / "none", workers=0, report_only=True)
     assert not (tmp_path / "none").exists()
