@@ -7,7 +7,8 @@
 Speed is simulated control steps per second: the autopilot on one process; on two processes, each
 running the one process's episodes (the ratio to one process is the scaling); and lock-step batched
 rollouts of a 3x256 float64 MLP with random weights (throttle and brake; the autopilot steers, as in
-the paper's turns). Each figure is the best of several repeats. Next to each wall-clock rate is the rate
+the paper's turns). Each figure is the best of several repeats; the one- and two-process repeats
+alternate in the same worker processes. Next to each wall-clock rate is the rate
 per second of CPU time the simulating processes got: on this shared 2-core machine other jobs take
 CPU away, which lowers the wall-clock figures (the scaling most) but not these. A pure-Python loop
 timed in the same process is the anchor for how fast the machine runs Python at the moment.
@@ -60,7 +61,7 @@ def _expert_steps(task: tuple[str, int, int]) -> tuple[int, float, float]:
 
 
 def _anchor() -> float:
-    """Seconds for a fixed pure-Python loop: about 25 ms on this machine when it is quiet."""
+    """Seconds for a fixed pure-Python loop: how fast the machine runs Python at the moment."""
     start = time.perf_counter()
     total = 0
     for i in range(1_000_000):
@@ -106,18 +107,20 @@ def _rates(runs: list[tuple[int, float, float]]) -> tuple[float, float]:
 
 def speed(repeats: int, episodes: int) -> dict[str, float]:
     anchor = min(_anchor() for _ in range(3))
-    _expert_steps(("autopilot", 4, 99))  # warm up imports and caches
-    one, one_cpu = _rates([_expert_steps(("autopilot", episodes, r)) for r in range(repeats)])
+    one_runs, two_runs = [], []
     with process_pool(2) as pool:
         list(pool.map(_expert_steps, [("autopilot", 4, 99)] * 2))  # start and warm up both workers
-        two_runs = []
+        # One and two processes alternate, both in the pool's workers, so that the ratio compares
+        # like with like: the same processes, and the machine's load at about the same moments.
         for r in range(repeats):
+            one_runs.append(pool.submit(_expert_steps, ("autopilot", episodes, r)).result())
             # Each worker runs the single process's episodes: twice the work, the same mix.
             start = time.perf_counter()
             parts = list(pool.map(_expert_steps, [("autopilot", episodes, r)] * 2))
             wall = time.perf_counter() - start
             # CPU: the workers' total, so that the rate is per core (it drops if they slow each other).
             two_runs.append((sum(p[0] for p in parts), wall, sum(p[2] for p in parts)))
+    one, one_cpu = _rates(one_runs)
     two, two_cpu = _rates(two_runs)
     batch, batch_cpu = _rates([_batch_steps(64, 3000 + r) for r in range(repeats)])
     return {
@@ -166,7 +169,7 @@ def _print_speed(figures: dict[str, float], load: float, checks: dict[str, bool]
     print(
         f"load average before the run: {load:.2f} (other processes compete for the 2 cores when above ~0.3)"
     )
-    print(f"anchor: a pure-Python loop took {1e3 * figures['anchor_loop_seconds']:.0f} ms (25 ms when quiet)")
+    print(f"anchor: a pure-Python loop took {1e3 * figures['anchor_loop_seconds']:.0f} ms")
     print(f"{'':26} {'steps/s':>9} {'per CPU-s':>10} {'target':>15}")
     rows = [
         (
@@ -207,8 +210,8 @@ def main(argv: list[str] | None = None) -> int:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--speed", action=argparse.BooleanOptionalAction, default=True, help="measure speed")
-    parser.add_argument("--repeats", type=int, default=5, help="repeats per speed figure (the best is kept)")
-    parser.add_argument("--episodes", type=int, default=40, help="episodes per speed repeat")
+    parser.add_argument("--repeats", type=int, default=10, help="repeats per speed figure (the best is kept)")
+    parser.add_argument("--episodes", type=int, default=20, help="episodes per speed repeat")
     parser.add_argument(
         "--coverage", type=int, default=2000, help="episodes per expert for coverage (0: skip)"
     )
