@@ -13,8 +13,8 @@ from collections.abc import Sequence
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
+from sgda_spec._files import atomic_file
 from sim import geometry
-from sim._files import atomic_file
 from sim.rollout import Episode
 from sim.world import DT, World
 

@@ -13,8 +13,6 @@ from __future__ import annotations
 import contextlib
 import itertools
 import math
-import os
-import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +20,8 @@ from typing import Literal
 
 import numpy as np
 import torch
+
+from sgda_spec._files import atomic_file
 
 # Decimals kept in every action: far below any actuator's resolution, far above the float64 noise that
 # BLAS blocking leaves in a row's result when its batch changes.
@@ -121,18 +121,8 @@ class BCPolicy:
             "biases": [torch.from_numpy(b.copy()) for _, b in self.layers],
             "training_loss": list(self.training_loss),
         }
-        target = Path(path)
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as handle:
-                torch.save(payload, handle)
-                handle.flush()
-                os.fsync(handle.fileno())
-            os.replace(tmp, target)
-        except BaseException:
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(tmp)
-            raise
+        with atomic_file(path) as handle:
+            torch.save(payload, handle)
 
     @classmethod
     def load(cls, path: str | Path) -> BCPolicy:

@@ -11,28 +11,15 @@ import numpy as np
 from dtaidistance import dtw_ndim
 
 from .environment import Policy
+from .outcomes import paired_cells
 
 # Rows per policy call when scoring a whole test set, to bound the activations' memory.
 _CHUNK = 8192
 
 
-def _cells(
-    expert_cells: np.ndarray, learner_cells: np.ndarray, n_cells: int
-) -> tuple[np.ndarray, np.ndarray]:
-    expert = np.asarray(expert_cells, dtype=np.int64)
-    learner = np.asarray(learner_cells, dtype=np.int64)
-    if expert.shape != learner.shape or expert.ndim != 1:
-        raise ValueError(
-            f"expert and learner cells must be equal-length vectors, got {expert.shape} and {learner.shape}"
-        )
-    if expert.size and (min(expert.min(), learner.min()) < 0 or max(expert.max(), learner.max()) >= n_cells):
-        raise ValueError(f"cells must lie in [0, {n_cells})")
-    return expert, learner
-
-
 def confusion_matrix(expert_cells: np.ndarray, learner_cells: np.ndarray, n_cells: int) -> np.ndarray:
     """(n_cells, n_cells) counts; entry [i, j] = episodes the learner ended in cell i and the expert in j."""
-    expert, learner = _cells(expert_cells, learner_cells, n_cells)
+    expert, learner = paired_cells(expert_cells, learner_cells, n_cells)
     matrix = np.zeros((n_cells, n_cells), dtype=np.int64)
     np.add.at(matrix, (learner, expert), 1)
     return matrix
@@ -56,7 +43,7 @@ class OutcomeMatching:
 
 
 def outcome_matching(expert_cells: np.ndarray, learner_cells: np.ndarray, n_cells: int) -> OutcomeMatching:
-    expert, learner = _cells(expert_cells, learner_cells, n_cells)
+    expert, learner = paired_cells(expert_cells, learner_cells, n_cells)
     confusion = confusion_matrix(expert, learner, n_cells)
     counts = confusion.sum(axis=0)
     matched = np.diag(confusion)

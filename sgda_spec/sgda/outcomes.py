@@ -128,3 +128,18 @@ def classify(spec: Specification, trajectories: Sequence[Trajectory]) -> Outcome
         cells=np.asarray(evaluation.cells, dtype=np.int64),
         cell_robustness=cell_robustness,
     )
+
+
+def paired_cells(
+    expert_cells: np.ndarray, learner_cells: np.ndarray, n_cells: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Expert and learner cells of the same conditions as int64 vectors, checked against each other."""
+    expert = np.asarray(expert_cells, dtype=np.int64)
+    learner = np.asarray(learner_cells, dtype=np.int64)
+    if expert.shape != learner.shape or expert.ndim != 1:
+        raise ValueError(
+            f"expert and learner cells must be equal-length vectors, got {expert.shape} and {learner.shape}"
+        )
+    if expert.size and (min(expert.min(), learner.min()) < 0 or max(expert.max(), learner.max()) >= n_cells):
+        raise ValueError(f"cells must lie in [0, {n_cells})")
+    return expert, learner

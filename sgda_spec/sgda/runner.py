@@ -25,13 +25,14 @@ from typing import Any, TextIO
 
 from tqdm import tqdm
 
+from sgda_spec._processes import one_blas_thread_per_child
+
 from . import loop, report, store
 from .loop import ConfigError, ExperimentConfig, Job, Planner, Problem
 from .outcomes import cell_count
 
 _MANIFEST = "run.json"
 _MANIFEST_FORMAT = 1
-_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 class JobFailed(RuntimeError):
@@ -241,22 +242,14 @@ def _run_workers(planner: Planner, display: _Display, workers: int) -> None:
     context = multiprocessing.get_context("spawn")
     events: Any = context.Queue()
     tasks: list[Any] = [context.Queue() for _ in range(workers)]
-    saved = {name: os.environ.get(name) for name in _THREAD_VARIABLES}
-    os.environ.update({name: "1" for name in _THREAD_VARIABLES})
     processes = []
-    try:
+    with one_blas_thread_per_child():
         for i in range(workers):
             process = context.Process(
                 target=_worker, args=(tasks[i], events), daemon=True, name=f"sgda-worker-{i}"
             )
             process.start()
             processes.append(process)
-    finally:
-        for name, value in saved.items():
-            if value is None:
-                os.environ.pop(name, None)
-            else:
-                os.environ[name] = value
     running: dict[int, Job] = {}
     clean = False
     try:

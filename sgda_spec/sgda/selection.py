@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .outcomes import paired_cells
+
 
 def selection_weights(expert_cells: np.ndarray, learner_cells: np.ndarray, n_cells: int) -> np.ndarray:
     """EC-Select's weight of every cell from the previous round's outcomes under the same conditions.
@@ -13,14 +15,7 @@ def selection_weights(expert_cells: np.ndarray, learner_cells: np.ndarray, n_cel
     paper's Table 2 (expert 10 x A∧B of which the learner matched 8 and put 2 in ¬A∧B; expert
     10 x ¬A∧¬B of which the learner matched 5 and put 5 in A∧¬B) gives 0.2, 1, 1, 0.5.
     """
-    expert = np.asarray(expert_cells, dtype=np.int64)
-    learner = np.asarray(learner_cells, dtype=np.int64)
-    if expert.shape != learner.shape or expert.ndim != 1:
-        raise ValueError(
-            f"expert and learner cells must be equal-length vectors, got {expert.shape} and {learner.shape}"
-        )
-    if expert.size and (min(expert.min(), learner.min()) < 0 or max(expert.max(), learner.max()) >= n_cells):
-        raise ValueError(f"cells must lie in [0, {n_cells})")
+    expert, learner = paired_cells(expert_cells, learner_cells, n_cells)
     matched = np.bincount(expert[expert == learner], minlength=n_cells)
     either = np.bincount(expert, minlength=n_cells) + np.bincount(learner, minlength=n_cells) - matched
     weights = np.ones(n_cells)

@@ -11,7 +11,6 @@ import contextlib
 import json
 import os
 import shutil
-import tempfile
 import uuid
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
@@ -19,9 +18,9 @@ from typing import Any
 
 import numpy as np
 
-from .environment import Trajectory
+from sgda_spec._files import TEMPORARY_MARK, atomic_file
 
-_TMP_MARK = ".tmp-"
+from .environment import Trajectory
 
 
 def _fsync_dir(path: Path) -> None:
@@ -33,17 +32,8 @@ def _fsync_dir(path: Path) -> None:
 
 
 def write_bytes(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}{_TMP_MARK}")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+    with atomic_file(path) as handle:
+        handle.write(data)
 
 
 def to_jsonable(value: Any) -> Any:
@@ -71,17 +61,8 @@ def read_json(path: Path) -> Any:
 
 
 def write_arrays(path: Path, arrays: Mapping[str, np.ndarray]) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}{_TMP_MARK}", suffix=".npz")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            np.savez_compressed(handle, allow_pickle=False, **{k: np.asarray(v) for k, v in arrays.items()})
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+    with atomic_file(path) as handle:
+        np.savez_compressed(handle, allow_pickle=False, **{k: np.asarray(v) for k, v in arrays.items()})
 
 
 def read_arrays(path: Path) -> dict[str, np.ndarray]:
@@ -94,7 +75,7 @@ def checkpoint(path: Path) -> Iterator[Path]:
     """Yields a temporary directory next to ``path``; on success it becomes ``path`` atomically."""
     if path.exists():
         raise FileExistsError(f"checkpoint {path} already exists")
-    tmp = path.with_name(f"{path.name}{_TMP_MARK}{uuid.uuid4().hex[:8]}")
+    tmp = path.with_name(f"{path.name}{TEMPORARY_MARK}{uuid.uuid4().hex[:8]}")
     tmp.mkdir(parents=True)
     try:
         yield tmp
@@ -111,7 +92,7 @@ def remove_partial(root: Path) -> list[Path]:
     removed: list[Path] = []
     if not root.exists():
         return removed
-    for entry in sorted(root.rglob(f"*{_TMP_MARK}*")):
+    for entry in sorted(root.rglob(f"*{TEMPORARY_MARK}*")):
         if not entry.exists():
             continue
         if entry.is_dir():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from sim_cases import QUIET, cells, conditions
 
-from sim import EXPERT_NAMES, make_expert, rollout
+from sim import CONDITION_SPACE, EXPERT_NAMES, make_expert, rollout
 from sim.world import World
 
 # One condition per cell of specs/intersection.spec for each expert (bit 0: avoid_collisions holds,
@@ -33,15 +33,6 @@ CASES = {
         7: (_O, 42.9, "straight", 5.7, 11.1, 49.9, "right"),
     },
 }
-_FIELDS = (
-    "spawn_side",
-    "ado_distance",
-    "ado_maneuver",
-    "ado_min_speed",
-    "ado_max_speed",
-    "ego_distance",
-    "ego_maneuver",
-)
 
 
 @pytest.mark.parametrize("expert", EXPERT_NAMES)
@@ -49,7 +40,7 @@ def test_each_expert_reaches_every_cell(expert: str) -> None:
     driver = make_expert(expert)  # one driver for every episode: reset between episodes
     cases = CASES[expert]
     episodes = [
-        rollout(driver, conditions(**dict(zip(_FIELDS, case, strict=True))), seed=0)
+        rollout(driver, conditions(**dict(zip(CONDITION_SPACE.names, case, strict=True))), seed=0)
         for case in cases.values()
     ]
     assert cells(episodes) == list(cases)
