@@ -148,8 +148,8 @@ def _parser(plugins: Mapping[str, importlib.metadata.EntryPoint]) -> argparse.Ar
     check.add_argument("spec", metavar="SPEC", help="a .spec file")
     check.add_argument("traces", metavar="TRACES", nargs="*", help="trace files or directories")
     check.add_argument("--set", metavar="NAME=VALUE", dest="params", action="append", default=[],
-                       type=_assignment, help="override a param of the spec (repeatable)")
-    check.add_argument("--min-per-cell", metavar="N", type=_count, default=None,
+                       type=assignment, help="override a param of the spec (repeatable)")
+    check.add_argument("--min-per-cell", metavar="N", type=whole_number, default=None,
                        help="exit with status 1 when a cell holds fewer than N traces")
     check.add_argument("--json", action="store_true", help="print machine-readable JSON")
     check.set_defaults(run=_check, parser=check)
@@ -160,7 +160,9 @@ def _parser(plugins: Mapping[str, importlib.metadata.EntryPoint]) -> argparse.Ar
     return parser
 
 
-def _assignment(text: str) -> tuple[str, float]:
+# Argument types of the check command, shared with the plugin commands so that they read options alike.
+def assignment(text: str) -> tuple[str, float]:
+    """NAME=VALUE, as in ``--set brake_limit=0.5``: a param override."""
     name, sep, value = text.partition("=")
     if not sep or not name.strip():
         raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
@@ -173,7 +175,8 @@ def _assignment(text: str) -> tuple[str, float]:
     return name.strip(), number
 
 
-def _count(text: str) -> int:
+def whole_number(text: str) -> int:
+    """A count: a whole number >= 0."""
     try:
         number = int(text)
     except ValueError:

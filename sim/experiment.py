@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 import sim
+from sgda_spec.cli import assignment, whole_number
 from sgda_spec.sgda.environment import Conditions, Driver, Expert, Trajectory
 from sgda_spec.sgda.learner import BCConfig
 from sgda_spec.sgda.loop import METHODS, ConfigError, ExperimentConfig, Problem
@@ -188,16 +189,6 @@ PAPER = _Profile(200, 2, 200, 100, 500, 20, 4000, 250, 100, (256, 256, 256))
 QUICK = _Profile(30, 2, 24, 12, 80, 4, 240, 40, 20, (128, 128, 128))
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {value}")
-    return value
-
-
 def _number(text: str) -> float:
     try:
         value = float(text)
@@ -218,13 +209,6 @@ def _hidden(text: str) -> tuple[int, ...]:
     return sizes
 
 
-def _assignment(text: str) -> tuple[str, float]:
-    name, sep, value = text.partition("=")
-    if not sep or not name.strip():
-        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
-    return name.strip(), _number(value)
-
-
 def configure_experiment(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
     parser.description = (
         "Run specification-guided data aggregation against its baselines on the pymunk intersection and "
@@ -241,31 +225,31 @@ def configure_experiment(parser: argparse.ArgumentParser) -> Callable[[argparse.
         default=",".join(METHODS),
         help=f"comma-separated methods to compare (default: {','.join(METHODS)})",
     )
-    add("--seeds", type=_positive_int, nargs="+", default=[0], metavar="SEED", help="seeds (default: 0)")
+    add("--seeds", type=whole_number, nargs="+", default=[0], metavar="SEED", help="seeds (default: 0)")
     add("--quick", action="store_true", help="small sizes for a demo that finishes in a few minutes")
     sizes = parser.add_argument_group("sizes (defaults: the paper's, or --quick's)")
-    sizes.add_argument("--initial", type=_positive_int, help=f"initial expert episodes ({PAPER.initial})")
-    sizes.add_argument("--rounds", type=_positive_int, help=f"aggregation rounds n ({PAPER.rounds})")
+    sizes.add_argument("--initial", type=whole_number, help=f"initial expert episodes ({PAPER.initial})")
+    sizes.add_argument("--rounds", type=whole_number, help=f"aggregation rounds n ({PAPER.rounds})")
     sizes.add_argument(
-        "--samples", type=_positive_int, help=f"conditions sampled per round k ({PAPER.samples})"
+        "--samples", type=whole_number, help=f"conditions sampled per round k ({PAPER.samples})"
     )
     sizes.add_argument(
-        "--selected", type=_positive_int, help=f"conditions selected per round m ({PAPER.selected})"
+        "--selected", type=whole_number, help=f"conditions selected per round m ({PAPER.selected})"
     )
-    sizes.add_argument("--test-episodes", type=_positive_int, help=f"test set size ({PAPER.test_episodes})")
+    sizes.add_argument("--test-episodes", type=whole_number, help=f"test set size ({PAPER.test_episodes})")
     sizes.add_argument(
         "--test-min-per-cell",
-        type=_positive_int,
+        type=whole_number,
         help=f"test episodes per expert cell ({PAPER.test_min_per_cell})",
     )
     sizes.add_argument(
         "--test-max-draws",
-        type=_positive_int,
+        type=whole_number,
         help=f"prior draws before giving up on a cell ({PAPER.test_max_draws})",
     )
     learner = parser.add_argument_group("learner")
-    learner.add_argument("--epochs", type=_positive_int, help=f"training epochs ({PAPER.epochs})")
-    learner.add_argument("--batch-size", type=_positive_int, default=500, help="minibatch size (500)")
+    learner.add_argument("--epochs", type=whole_number, help=f"training epochs ({PAPER.epochs})")
+    learner.add_argument("--batch-size", type=whole_number, default=500, help="minibatch size (500)")
     learner.add_argument("--lr", type=_number, default=1e-4, help="Adam learning rate (1e-4)")
     learner.add_argument("--hidden", type=_hidden, help="hidden layer sizes (256,256,256)")
     learner.add_argument(
@@ -299,7 +283,7 @@ def configure_experiment(parser: argparse.ArgumentParser) -> Callable[[argparse.
     add(
         "--set",
         dest="params",
-        type=_assignment,
+        type=assignment,
         action="append",
         default=[],
         metavar="NAME=VALUE",
@@ -307,7 +291,7 @@ def configure_experiment(parser: argparse.ArgumentParser) -> Callable[[argparse.
     )
     add(
         "--workers",
-        type=_positive_int,
+        type=whole_number,
         default=min(2, os.cpu_count() or 1),
         help="worker processes (0: none)",
     )
