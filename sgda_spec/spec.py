@@ -144,7 +144,7 @@ class Spec:
             lengths[batch.rows] = batch.lengths
             periods[batch.rows] = batch.period
             if width:
-                r, s = run_at_zero(self._compiled(batch), batch.signals, batch.lengths)
+                r, s = run_at_zero(_compiled(self, batch), batch.signals, batch.lengths)
                 robustness[batch.rows] = r
                 satisfied[batch.rows] = s
             # The next batch is built while this name still holds the last one: let its memory go.
@@ -152,12 +152,6 @@ class Spec:
         return Evaluation(properties=tuple(p.name for p in self.properties), robustness=robustness,
                           satisfied=satisfied, cells=self.partition.classify(satisfied), lengths=lengths,
                           periods=periods, partition=self.partition)
-
-    def _compiled(self, batch: Batch) -> Program:
-        try:
-            return self.program(period=batch.period)
-        except SpecValueError as exc:
-            raise _with_trace(exc, batch) from None
 
     # Last in the class body: from here on, 'property' in this scope is this method, not the builtin.
     def property(self, name: str) -> Property:
@@ -178,12 +172,15 @@ def _rebuild(text: str, source: str, params: dict[str, float]) -> Spec:
     return parse_spec(text, source=source, params=params)
 
 
-def _with_trace(exc: SpecValueError, batch: Batch) -> SpecValueError:
-    """A bound that is not a multiple of a trace's period is the spec's error (it carries the bound's
-    span); the hint adds which trace has that period."""
-    extra = f"{batch.names[0]} is sampled every {batch.period:g}"
-    return SpecValueError(exc.message, span=exc.span, hint=f"{exc.hint}; {extra}" if exc.hint else extra,
-                          location=exc.location)
+def _compiled(owner: Spec | Monitor, batch: Batch) -> Program:
+    """``owner``'s program for the batch's period. A bound that is not a multiple of a trace's period
+    is the spec's error (it carries the bound's span); the hint adds which trace has that period."""
+    try:
+        return owner.program(period=batch.period)
+    except SpecValueError as exc:
+        extra = f"{batch.names[0]} is sampled every {batch.period:g}"
+        raise SpecValueError(exc.message, span=exc.span, hint=f"{exc.hint}; {extra}" if exc.hint else extra,
+                             location=exc.location) from None
 
 
 class Monitor:
@@ -248,11 +245,7 @@ class Monitor:
         if is_columns(trace, self._types):
             raise TypeError("expected one trace, got a batch of columns; use Spec.evaluate for batches")
         _, (batch,) = collect(trace, signals=self._types)
-        try:
-            program = self.program(period=batch.period)
-        except SpecValueError as exc:
-            raise _with_trace(exc, batch) from None
-        result = run(program, batch.signals, batch.lengths)
+        result = run(_compiled(self, batch), batch.signals, batch.lengths)
         length = int(batch.lengths[0])
         return result.robustness[0][0, :length], result.satisfied[0][0, :length]
 

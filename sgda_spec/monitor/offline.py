@@ -49,6 +49,7 @@ from sgda_spec.monitor.program import (
     Truth,
     Until,
     Window,
+    chosen_outputs,
 )
 
 FloatArray = npt.NDArray[np.float64]
@@ -81,7 +82,7 @@ def run(program: Program, signals: Mapping[str, npt.ArrayLike], lengths: npt.Arr
     its values: windows are cut at each trace's own end. ``outputs`` selects outputs by position in
     ``program.outputs`` (default: all); only the ops they need are computed.
     """
-    chosen = _chosen(program, outputs)
+    chosen = chosen_outputs(program, outputs)
     batch = _Batch.of(program, signals, lengths)
     ops = [program.outputs[k] for k in chosen]
     spans = _demand(program.ops, ops, batch.t, batch.t)
@@ -180,17 +181,6 @@ def _extreme_at_zero(ops: Sequence[Op], i: int, batch: _Batch) -> tuple[FloatArr
     for _ in range(negations):
         rob, sat = np.negative(rob), np.logical_not(sat)
     return rob, sat
-
-
-def _chosen(program: Program, outputs: Sequence[int] | None) -> list[int]:
-    count = len(program.outputs)
-    if outputs is None:
-        return list(range(count))
-    chosen = [int(k) for k in outputs]
-    for k, index in zip(outputs, chosen, strict=True):
-        if index != k or not 0 <= index < count:
-            raise IndexError(f"output {k!r} out of range for a program with {count} outputs")
-    return chosen
 
 
 class _Batch:

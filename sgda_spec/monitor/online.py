@@ -73,6 +73,9 @@ from sgda_spec.monitor.program import (
     Truth,
     Until,
     Window,
+    chosen_outputs,
+    operands,
+    reachable,
 )
 from sgda_spec.traces import UNIFORM_TOLERANCE
 
@@ -784,38 +787,7 @@ class _Fallback(_Pin):
 # The engine shared by both monitors.
 
 
-def _reachable(ops: Sequence[Op], roots: Sequence[int]) -> set[int]:
-    seen: set[int] = set()
-    todo = list(roots)
-    while todo:
-        i = todo.pop()
-        if i in seen:
-            continue
-        seen.add(i)
-        todo.extend(_operands(ops[i]))
-    return seen
-
-
-def _operands(op: Op) -> tuple[int, ...]:
-    match op:
-        case Load() | Const() | Truth():
-            return ()
-        case Arith(left=a, right=b) | Predicate(left=a, right=b) | Conjunction(left=a, right=b) \
-                | Disjunction(left=a, right=b) | Until(left=a, right=b):
-            return a, b
-        case Negate(operand=a) | Negation(operand=a) | Window(operand=a) | Shift(operand=a):
-            return (a,)
-        case Func(args=args):
-            return args
-    raise TypeError(f"unknown op {op!r}")
-
-
 _OPPOSITE: dict[str, CompareOp] = {"<": ">=", ">=": "<", "<=": ">", ">": "<=", "==": "!=", "!=": "=="}
-
-
-def _check_output(program: Program, output: int) -> None:
-    if not 0 <= output < len(program.outputs):
-        raise IndexError(f"output {output!r} out of range for a program with {len(program.outputs)} outputs")
 
 
 class _Engine:
@@ -823,8 +795,7 @@ class _Engine:
 
     def __init__(self, program: Program, outputs: Sequence[int],
                  signal_types: Mapping[str, SignalType] | None) -> None:
-        for k in outputs:
-            _check_output(program, k)
+        outputs = chosen_outputs(program, outputs)
         self.program = program
         ops = program.ops
         self.horizons = program.horizons
@@ -834,7 +805,7 @@ class _Engine:
         self.slots: dict[int, int] = {}  # op -> the slot its stream writes
         self.constants: dict[int, tuple[float, bool]] = {}  # slot -> value of a constant op
         self._delays: dict[tuple[int, int], int] = {}  # (slot, samples) -> slot of the delayed copy
-        reach = sorted(_reachable(ops, [program.outputs[k] for k in outputs]))
+        reach = sorted(reachable(ops, [program.outputs[k] for k in outputs]))
         # Input slots first, in signal order, so that an update stores its values with one slice.
         loads = sorted((op.name, i) for i in reach if isinstance(op := ops[i], Load))
         for _, i in loads:
@@ -958,7 +929,7 @@ class _Engine:
         if compare is not None:
             inputs, m = (self.stream(compare[0]), self.stream(compare[1])), 0
         else:
-            inputs, m = self._aligned(_operands(op))
+            inputs, m = self._aligned(operands(op))
         o = self.slots[i] = self._slot()
         pads: tuple[tuple[float, bool], ...] = ()
         match op:
@@ -1328,27 +1299,16 @@ class _Engine:
 # Public monitors.
 
 
-class OnlineMonitor:
-    """One formula, monitored sample by sample (see the module docstring).
+class _Monitor:
+    """What both public monitors share: a program, the signal types updates are checked against, and
+    the engine that runs them (rebuilt by each monitor's ``reset``)."""
 
-    ``program`` is a compiled program and ``output`` the position of the formula in
-    ``program.outputs``; ``signal_types`` (signal name -> "float" / "int" / "bool") makes updates
-    check int and bool values as trace files are checked. Keys of an update that the formula does
-    not read are ignored."""
+    __slots__ = ("_engine", "_program", "_types")
+    _engine: _Engine
 
-    def __init__(self, program: Program, output: int = 0, *,
-                 signal_types: Mapping[str, SignalType] | None = None) -> None:
-        _check_output(program, output)
+    def __init__(self, program: Program, signal_types: Mapping[str, SignalType] | None) -> None:
         self._program = program
-        self._output = output
         self._types = dict(signal_types) if signal_types is not None else None
-        #: Samples between a sample and the update that decides it; None for unbounded future
-        #: formulas, which ``update`` never decides (see ``verdict``).
-        self.delay: int | None = program.future_horizon(output)
-        self.reset()
-
-    def __repr__(self) -> str:
-        return f"<OnlineMonitor delay={self.delay} samples={self.samples}>"
 
     @property
     def signals(self) -> tuple[str, ...]:
@@ -1369,6 +1329,28 @@ class OnlineMonitor:
         """False for formulas whose unbounded future operators are nested in other future operators:
         those keep the trace to decide at ``finish()``."""
         return self._engine.trace is None
+
+
+class OnlineMonitor(_Monitor):
+    """One formula, monitored sample by sample (see the module docstring).
+
+    ``program`` is a compiled program and ``output`` the position of the formula in
+    ``program.outputs``; ``signal_types`` (signal name -> "float" / "int" / "bool") makes updates
+    check int and bool values as trace files are checked. Keys of an update that the formula does
+    not read are ignored."""
+
+    def __init__(self, program: Program, output: int = 0, *,
+                 signal_types: Mapping[str, SignalType] | None = None) -> None:
+        chosen_outputs(program, [output])
+        super().__init__(program, signal_types)
+        self._output = output
+        #: Samples between a sample and the update that decides it; None for unbounded future
+        #: formulas, which ``update`` never decides (see ``verdict``).
+        self.delay: int | None = program.future_horizon(output)
+        self.reset()
+
+    def __repr__(self) -> str:
+        return f"<OnlineMonitor delay={self.delay} samples={self.samples}>"
 
     def update(self, t: float, /, **signals: float) -> Sample | None:
         """Takes the sample at time ``t`` and returns ``(time, robustness, verdict)`` of the sample
@@ -1439,11 +1421,11 @@ class PartitionVerdict:
             raise KeyError(name) from None
 
 
-class PartitionOnlineMonitor:
+class PartitionOnlineMonitor(_Monitor):
     """All outputs of a program (a spec's properties, in order) monitored together: each update
     returns every property's verdict at time 0 and, once all are decided, the partition cell."""
 
-    __slots__ = ("_engine", "_last", "_program", "_types", "_update", "names")
+    __slots__ = ("_last", "_update", "names")
     _last: tuple[tuple[_Abstract, ...], PartitionVerdict] | None
 
     def __init__(self, program: Program, *, names: Sequence[str] | None = None,
@@ -1452,34 +1434,17 @@ class PartitionOnlineMonitor:
         self.names = tuple(names) if names is not None else tuple(f"p{i}" for i in range(count))
         if len(self.names) != count:
             raise ValueError(f"{len(self.names)} names for {count} outputs")
-        self._program = program
-        self._types = dict(signal_types) if signal_types is not None else None
+        super().__init__(program, signal_types)
         self.reset()
 
     def __repr__(self) -> str:
         return f"<PartitionOnlineMonitor {', '.join(self.names)}: samples={self.samples}>"
 
     @property
-    def signals(self) -> tuple[str, ...]:
-        return self._engine.signals
-
-    @property
-    def period(self) -> float:
-        return self._program.period
-
-    @property
-    def samples(self) -> int:
-        return self._engine.ctx.count
-
-    @property
     def delays(self) -> tuple[int | None, ...]:
         """Each property's future horizon: decided at the latest this many samples after the
         first (None: unbounded, decided early or at ``finish()``)."""
         return tuple(self._program.future_horizon(k) for k in range(len(self._program.outputs)))
-
-    @property
-    def bounded_memory(self) -> bool:
-        return self._engine.trace is None
 
     def update(self, t: float, /, **signals: float) -> PartitionVerdict:
         """Takes the sample at time ``t``; checks as ``OnlineMonitor.update``."""

@@ -184,6 +184,48 @@ def _max_or_none(a: int | None, b: int | None) -> int | None:
     return None if a is None or b is None else max(a, b)
 
 
+def operands(op: Op) -> tuple[int, ...]:
+    """The indices of the ops that ``op`` reads."""
+    match op:
+        case Load() | Const() | Truth():
+            return ()
+        case Arith(left=a, right=b) | Predicate(left=a, right=b) | Conjunction(left=a, right=b) \
+                | Disjunction(left=a, right=b) | Until(left=a, right=b):
+            return a, b
+        case Negate(operand=a) | Negation(operand=a) | Window(operand=a) | Shift(operand=a):
+            return (a,)
+        case Func(args=args):
+            return args
+    raise TypeError(f"unknown op {op!r}")
+
+
+def reachable(ops: Sequence[Op], roots: Sequence[int]) -> set[int]:
+    """The ops that ``roots`` read, directly or through others, ``roots`` included: the only ones a
+    back end needs to run for those outputs."""
+    seen: set[int] = set()
+    todo = list(roots)
+    while todo:
+        i = todo.pop()
+        if i in seen:
+            continue
+        seen.add(i)
+        todo.extend(operands(ops[i]))
+    return seen
+
+
+def chosen_outputs(program: Program, outputs: Sequence[int] | None) -> list[int]:
+    """Positions in ``program.outputs`` as every back end takes them (None: all), checked: a position
+    out of range, or not a whole number, is an ``IndexError``."""
+    count = len(program.outputs)
+    if outputs is None:
+        return list(range(count))
+    chosen = [int(k) for k in outputs]
+    for k, index in zip(outputs, chosen, strict=True):
+        if index != k or not 0 <= index < count:
+            raise IndexError(f"output {k!r} out of range for a program with {count} outputs")
+    return chosen
+
+
 def lower(formulas: Sequence[ast.Node], *, period: float = 1.0) -> Program:
     """Lowers core formulas (see ``ast``) for traces sampled every ``period`` time units."""
     if not (period > 0 and math.isfinite(period)):

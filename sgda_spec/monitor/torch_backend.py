@@ -45,13 +45,14 @@ from sgda_spec.monitor.program import (
     Load,
     Negate,
     Negation,
-    Op,
     Predicate,
     Program,
     Shift,
     Truth,
     Until,
     Window,
+    chosen_outputs,
+    reachable,
 )
 
 Tensor = torch.Tensor
@@ -175,7 +176,7 @@ def run(program: Program, signals: Mapping[str, Any], lengths: Any = None, *,
     it."""
     if temperature is not None and not (temperature > 0 and math.isfinite(temperature)):
         raise ValueError(f"temperature must be positive and finite, got {temperature!r}")
-    chosen = _chosen(program, outputs)
+    chosen = chosen_outputs(program, outputs)
     batch = _Batch.of(program, signals, lengths, dtype=dtype, device=device)
     lattice = _EXACT if temperature is None else _soft_lattice(temperature)
     targets = [program.outputs[k] for k in chosen]
@@ -191,7 +192,7 @@ class TorchMonitor:
     __slots__ = ("output", "program", "temperature")
 
     def __init__(self, program: Program, output: int = 0, *, temperature: float | None = None) -> None:
-        _chosen(program, [output])
+        chosen_outputs(program, [output])
         if temperature is not None and not (temperature > 0 and math.isfinite(temperature)):
             raise ValueError(f"temperature must be positive and finite, got {temperature!r}")
         self.program = program
@@ -218,17 +219,6 @@ class TorchMonitor:
         return self._run(signals, lengths)[1]
 
     __call__ = robustness
-
-
-def _chosen(program: Program, outputs: Sequence[int] | None) -> list[int]:
-    count = len(program.outputs)
-    if outputs is None:
-        return list(range(count))
-    chosen = [int(k) for k in outputs]
-    for k in chosen:
-        if not 0 <= k < count:
-            raise IndexError(f"output {k!r} out of range for a program with {count} outputs")
-    return chosen
 
 
 @dataclass
@@ -305,7 +295,7 @@ class _Batch:
 def _evaluate(program: Program, batch: _Batch, targets: Sequence[int],
               lattice: _Lattice) -> tuple[dict[int, Tensor], dict[int, Tensor]]:
     ops = program.ops
-    needed = _needed(ops, targets)
+    needed = reachable(ops, targets)
     num: dict[int, Tensor] = {}
     rob: dict[int, Tensor] = {}
     sat: dict[int, Tensor] = {}
@@ -348,25 +338,6 @@ def _evaluate(program: Program, batch: _Batch, targets: Sequence[int],
                 rob[i] = _shift(op.op, rob[op.operand], batch, lattice)
                 sat[i] = _shift(op.op, sat[op.operand], batch, _VERDICT)
     return rob, sat
-
-
-def _needed(ops: Sequence[Op], targets: Sequence[int]) -> set[int]:
-    seen: set[int] = set()
-    todo = list(targets)
-    while todo:
-        i = todo.pop()
-        if i in seen:
-            continue
-        seen.add(i)
-        match ops[i]:
-            case Arith(left=a, right=b) | Predicate(left=a, right=b) | Conjunction(left=a, right=b) \
-                    | Disjunction(left=a, right=b) | Until(left=a, right=b):
-                todo += [a, b]
-            case Negate(operand=a) | Negation(operand=a) | Window(operand=a) | Shift(operand=a):
-                todo.append(a)
-            case Func(args=args):
-                todo += list(args)
-    return seen
 
 
 _ARITH: dict[str, Callable[[Tensor, Tensor], Tensor]] = {

@@ -84,3 +84,20 @@ def test_signed_zero_constants_are_not_merged() -> None:
     program = lower([cmp(">", "x", 0.0), divided])
     constants = [op.value for op in program.ops if isinstance(op, Const)]
     assert [str(v) for v in constants] == ["0.0", "-0.0", "1.0"]
+
+
+@pytest.mark.parametrize("bad", [2, -1, 1.5])
+def test_every_back_end_refuses_an_output_the_program_does_not_have(bad: float) -> None:
+    from sgda_spec.monitor import offline, online, torch_backend
+
+    program = lower([P, Q])
+    message = rf"output {bad!r} out of range for a program with 2 outputs"
+    signals, lengths = {"x": [[0.0, 1.0]], "y": [[0.0, 1.0]]}, [2]
+    with pytest.raises(IndexError, match=message):
+        offline.run(program, signals, lengths, outputs=[0, bad])  # type: ignore[list-item]
+    with pytest.raises(IndexError, match=message):
+        torch_backend.run(program, signals, lengths, outputs=[bad])  # type: ignore[list-item]
+    with pytest.raises(IndexError, match=message):
+        torch_backend.TorchMonitor(program, bad)  # type: ignore[arg-type]
+    with pytest.raises(IndexError, match=message):
+        online.OnlineMonitor(program, bad)  # type: ignore[arg-type]
