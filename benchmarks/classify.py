@@ -19,33 +19,32 @@ Target (issue 5): ours at least 1,000x faster than rtamt for the same verdicts.
 from __future__ import annotations
 
 import argparse
-import json
-import logging
 import os
-import platform
 import sys
-import time
-import warnings
-from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 
-with warnings.catch_warnings():
-    warnings.simplefilter("ignore", DeprecationWarning)  # antlr4, which rtamt uses, imports typing.io
-    import rtamt
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import sgda_spec
+from benchmarks._common import (
+    INTERSECTION_SPEC,
+    RESULTS,
+    least_seconds,
+    max_abs_difference,
+    metadata,
+    print_header,
+    rtamt_inputs,
+    rtamt_spec,
+    write_rows,
+)
 from sgda_spec.unparse import unparse
 
-ROOT = Path(__file__).resolve().parents[1]
-SPEC = ROOT / "specs" / "intersection.spec"
-RESULTS = Path(__file__).resolve().parent / "results" / "classify.json"
 EPISODES, SAMPLES, PERIOD = 1000, 500, 0.05
 TARGET = 1000.0
 
@@ -66,21 +65,6 @@ def episodes(rng: np.random.Generator) -> list[dict[str, np.ndarray]]:
     return out
 
 
-def least_seconds(call: Callable[[], object], *, budget: float, max_runs: int = 50) -> float:
-    times: list[float] = []
-    spent = 0.0
-    while len(times) < max_runs:
-        start = time.perf_counter()
-        call()
-        elapsed = time.perf_counter() - start
-        times.append(elapsed)
-        spent += elapsed
-        if spent > budget and len(times) >= 3:
-            break
-    # The least time: what a shared machine perturbs least (as timeit advises).
-    return min(times)
-
-
 @dataclass
 class Row:
     form: str
@@ -96,21 +80,9 @@ class Row:
     max_abs_difference: float
 
 
-def rtamt_specs(spec: sgda_spec.Spec) -> list[object]:
-    specs = []
-    for prop in spec.properties:
-        rt = rtamt.StlDiscreteTimeSpecification()
-        for name in spec.required_signals:
-            rt.declare_var(name, "float")
-        rt.spec = unparse(prop.node, dialect="rtamt")
-        rt.parse()
-        specs.append(rt)
-    return specs
-
-
-def rtamt_classify(specs: list[object], data: list[dict[str, list[float]]]) -> np.ndarray:
+def rtamt_classify(specs: list[Any], data: list[dict[str, list[float]]]) -> np.ndarray:
     """Robustness at t = 0, (episodes, properties)."""
-    return np.array([[rt.evaluate(d)[0][1] for rt in specs] for d in data])  # type: ignore[attr-defined]
+    return np.array([[rt.evaluate(d)[0][1] for rt in specs] for d in data])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -119,12 +91,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rtamt-episodes", type=int, default=None,
                         help="episodes rtamt is timed on (default: all; 50 with --quick)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--output", type=Path, default=RESULTS)
+    parser.add_argument("--output", type=Path, default=RESULTS / "classify.json")
     args = parser.parse_args(argv)
-    logging.getLogger().setLevel(logging.ERROR)  # rtamt logs a warning per parse
+    meta = metadata(__file__, argv)
 
     rng = np.random.default_rng(args.seed)
-    spec = sgda_spec.load_spec(SPEC)
+    spec = sgda_spec.load_spec(INTERSECTION_SPEC)
     data = episodes(rng)
     columns = {name: np.stack([d[name] for d in data]) for name in ("time", *spec.required_signals)}
     columns["lengths"] = np.full(EPISODES, SAMPLES)
@@ -136,10 +108,9 @@ def main(argv: list[str] | None = None) -> int:
     if not np.array_equal(spec.evaluate(columns).satisfied, evaluation.satisfied):
         raise SystemExit("the list and the columns of the same episodes classify differently")
 
-    specs = rtamt_specs(spec)
+    specs = [rtamt_spec(unparse(p.node, dialect="rtamt"), spec.required_signals) for p in spec.properties]
     timed = min(args.rtamt_episodes or (50 if args.quick else EPISODES), EPISODES)
-    inputs = [{"time": list(range(SAMPLES)), **{name: d[name].tolist() for name in spec.required_signals}}
-              for d in data[:timed]]
+    inputs = [rtamt_inputs({name: d[name] for name in spec.required_signals}) for d in data[:timed]]
     robustness: list[np.ndarray] = []
 
     def run_rtamt() -> None:
@@ -149,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     rtamt_s = least_seconds(run_rtamt, budget=budget, max_runs=runs) * EPISODES / timed
     reference = robustness[0]
     ours = evaluation.robustness[:timed]
-    difference = float(np.max(np.abs(reference - ours)))
+    difference = max_abs_difference(reference, ours)
     same = bool(np.all(reference != 0) and np.array_equal(reference > 0, evaluation.satisfied[:timed]))
 
     rows = []
@@ -158,10 +129,8 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(Row(form, EPISODES, SAMPLES, rtamt_s * 1e3, ours_s * 1e3, ratio, TARGET,
                         ratio >= TARGET and same and difference <= 1e-9, timed, same, difference))
 
-    header = (f"{'ours given':<18}{'episodes x T':>14}{'rtamt ms':>12}{'ours ms':>10}{'ratio':>9}"
-              f"{'target':>8}  pass")
-    print(header)
-    print("-" * len(header))
+    print_header(f"{'ours given':<18}{'episodes x T':>14}{'rtamt ms':>12}{'ours ms':>10}{'ratio':>9}"
+                 f"{'target':>8}  pass")
     scaled = "*" if timed < EPISODES else " "
     for row in rows:
         print(f"{row.form:<18}{f'{row.episodes} x {row.samples}':>14}{row.rtamt_ms:>11.0f}{scaled}"
@@ -172,23 +141,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"same verdicts: {same}; largest robustness difference {difference:.1e}; "
           f"{sum(1 for c in cells.nonempty())} of {len(spec.partition)} cells populated")
 
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    report = {
-        "benchmark": "classifying episodes against specs/intersection.spec: Spec.evaluate vs rtamt 0.4.10",
-        "command": " ".join(["python", "benchmarks/classify.py", *(sys.argv[1:] if argv is None else argv)]),
-        "quick": args.quick,
-        "seed": args.seed,
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "machine": platform.machine(),
-        "cpus": os.cpu_count(),
-        "load_average": os.getloadavg()[0],
-        "rows": [asdict(r) for r in rows],
-        "all_passed": all(r.passed for r in rows),
-    }
-    args.output.write_text(json.dumps(report, indent=2) + "\n")
-    print(f"wrote {args.output}")
-    return 0 if report["all_passed"] else 1
+    return write_rows(args.output, rows, benchmark="classifying episodes against specs/intersection.spec: "
+                      "Spec.evaluate vs rtamt 0.4.10", **meta, quick=args.quick, seed=args.seed)
 
 
 if __name__ == "__main__":

@@ -14,9 +14,7 @@ tables and writes ``benchmarks/results/experiment.json``; exits 1 if the wall-ti
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import sys
 import tempfile
 import time
@@ -31,12 +29,12 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import sim
+from benchmarks._common import RESULTS, metadata, write_results
 from sgda_spec.sgda.environment import Expert
 from sgda_spec.sgda.learner import BCConfig, train_bc
 from sgda_spec.sgda.runner import run_experiment
 from sim.experiment import PAPER, QUICK, IntersectionEnvironment, configure_experiment, from_arguments
 
-RESULTS = Path(__file__).resolve().parent / "results" / "experiment.json"
 TARGETS = {"quick": 180.0, "paper": 1800.0}
 
 
@@ -119,6 +117,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--run-dir", help="run directory to keep (must not exist)")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args(argv)
+    meta = metadata(__file__, argv)
     profile_name = "paper" if args.paper else "quick"
     profile = PAPER if args.paper else QUICK
 
@@ -167,10 +166,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{phase:<26}{seconds:>9.0f}{seconds / total:>8.0%}")
     print(f"{'sum':<26}{total:>9.0f}   (x{total / wall:.2f} the wall time: the parallelism achieved)")
 
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    payload = {
+    print()
+    write_results(RESULTS / "experiment.json", {
+        **meta,
+        "torch": torch.__version__,
         "profile": profile_name,
-        "machine": {"python": platform.python_version(), "cpus": os.cpu_count(), "torch": torch.__version__},
         "workers": args.workers,
         "wall_seconds": wall,
         "target_seconds": target,
@@ -182,9 +182,7 @@ def main(argv: list[str] | None = None) -> int:
         "outcome_matching": {
             k: v["summary"]["outcome_matching"]["mean"] for k, v in results["methods"].items()
         },
-    }
-    RESULTS.write_text(json.dumps(payload, indent=1) + "\n")
-    print(f"\nwrote {RESULTS}")
+    })
     return 0 if wall <= target else 1
 
 

@@ -14,29 +14,31 @@ its time scaled by 1000 / k (its cost is a sum of independent per-trace runs), w
 from __future__ import annotations
 
 import argparse
-import json
-import logging
 import os
-import platform
-import statistics
 import sys
-import time
-from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
-import rtamt
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks._common import (
+    RESULTS,
+    max_abs_difference,
+    median_seconds,
+    metadata,
+    print_header,
+    rtamt_inputs,
+    rtamt_spec,
+    write_rows,
+)
 from sgda_spec import ast
 from sgda_spec.monitor import offline
 from sgda_spec.monitor.program import Program, lower
 
-RESULTS = Path(__file__).resolve().parent / "results" / "monitors.json"
 BATCH_SIZE, BATCH_LENGTH = 1000, 500
 
 
@@ -81,37 +83,6 @@ def target(key: str, length: int, batch: bool) -> float:
     return 100.0 if batch or length >= 10_000 else 20.0
 
 
-# --- timing ---------------------------------------------------------------------------------------------
-
-def median_seconds(call: Callable[[], object], *, budget: float, max_runs: int) -> float:
-    """Median wall time of ``call``: at least 3 runs (1 if a single run exceeds the budget), more
-    while the budget lasts, up to ``max_runs``."""
-    times: list[float] = []
-    spent = 0.0
-    while len(times) < max_runs:
-        start = time.perf_counter()
-        call()
-        elapsed = time.perf_counter() - start
-        times.append(elapsed)
-        spent += elapsed
-        if spent > budget and len(times) >= (3 if times[0] * 3 <= budget else 1):
-            break
-    return statistics.median(times)
-
-
-def rtamt_spec(text: str) -> object:
-    spec = rtamt.StlDiscreteTimeSpecification()
-    spec.declare_var("x", "float")
-    spec.declare_var("y", "float")
-    spec.spec = text
-    spec.parse()
-    return spec
-
-
-def rtamt_inputs(x: np.ndarray, y: np.ndarray) -> dict[str, list[float]]:
-    return {"time": list(range(len(x))), "x": x.tolist(), "y": y.tolist()}
-
-
 @dataclass
 class Row:
     formula: str
@@ -136,26 +107,18 @@ def bench_case(key: str, x: np.ndarray, y: np.ndarray, *, rtamt_traces: int, bud
     ours_s = median_seconds(lambda: offline.run(program, signals, lengths), budget=budget, max_runs=200)
     ours_rob = offline.run(program, signals, lengths).robustness[0]
 
-    spec = rtamt_spec(text)
+    spec = rtamt_spec(text, signals)
     timed = min(rtamt_traces, n)
-    inputs = [rtamt_inputs(x[k], y[k]) for k in range(timed)]
+    inputs = [rtamt_inputs({"x": x[k], "y": y[k]}) for k in range(timed)]
     outputs: list[list[list[float]]] = []
 
     def run_rtamt() -> None:
         outputs.clear()
-        outputs.extend(spec.evaluate(data) for data in inputs)  # type: ignore[attr-defined]
+        outputs.extend(spec.evaluate(data) for data in inputs)
 
     rtamt_s = median_seconds(run_rtamt, budget=budget, max_runs=5) * n / timed
-    difference = 0.0
-    for k, out in enumerate(outputs):
-        reference = np.array([value for _, value in out])
-        same_inf = np.array_equal(np.isinf(reference), np.isinf(ours_rob[k])) and np.array_equal(
-            reference[np.isinf(reference)], ours_rob[k][np.isinf(reference)])
-        if not same_inf:
-            raise SystemExit(f"({key}) infinities differ from rtamt on trace {k}")
-        finite = np.isfinite(reference)
-        gap = np.abs(reference[finite] - ours_rob[k][finite])
-        difference = max(difference, float(np.max(gap, initial=0.0)))
+    reference = np.array([[value for _, value in out] for out in outputs])
+    difference = max_abs_difference(reference, ours_rob[:timed])
     if difference > 1e-9:
         raise SystemExit(f"({key}) robustness differs from rtamt by {difference:g}")
     ratio = rtamt_s / ours_s
@@ -171,9 +134,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="batch traces rtamt is timed on (default: all 1000; 50 with --quick)")
     parser.add_argument("--formulas", default="abcde", help="which of (a)-(e) to run, e.g. 'ac'")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--output", type=Path, default=RESULTS)
+    parser.add_argument("--output", type=Path, default=RESULTS / "monitors.json")
     args = parser.parse_args(argv)
-    logging.getLogger().setLevel(logging.ERROR)  # rtamt logs a warning per parse
+    meta = metadata(__file__, argv)
 
     rng = np.random.default_rng(args.seed)
     lengths = [1_000, 10_000] if args.quick else [1_000, 10_000, 100_000]
@@ -184,9 +147,8 @@ def main(argv: list[str] | None = None) -> int:
     cases.append((rng.uniform(-1, 1, batch_shape), rng.uniform(0, 1, batch_shape)))
 
     rows: list[Row] = []
-    header = f"{'formula':<8}{'traces x T':>14}{'rtamt ms':>12}{'ours ms':>10}{'ratio':>9}{'target':>8}  pass"
-    print(header)
-    print("-" * len(header))
+    print_header(f"{'formula':<8}{'traces x T':>14}{'rtamt ms':>12}{'ours ms':>10}{'ratio':>9}{'target':>8}"
+                 "  pass")
     for key in args.formulas:
         for x, y in cases:
             row = bench_case(key, x, y, rtamt_traces=rtamt_traces, budget=budget)
@@ -198,22 +160,8 @@ def main(argv: list[str] | None = None) -> int:
     if any(r.rtamt_traces_timed < r.traces for r in rows):
         print(f"* rtamt timed on {rtamt_traces} of the batch's traces and scaled to {BATCH_SIZE}")
 
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    report = {
-        "benchmark": "offline monitors vs rtamt 0.4.10 (median wall time, full robustness signals)",
-        "command": " ".join(["python", "benchmarks/monitors.py", *(sys.argv[1:] if argv is None else argv)]),
-        "quick": args.quick,
-        "seed": args.seed,
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "machine": platform.machine(),
-        "cpus": os.cpu_count(),
-        "rows": [asdict(r) for r in rows],
-        "all_passed": all(r.passed for r in rows),
-    }
-    args.output.write_text(json.dumps(report, indent=2) + "\n")
-    print(f"wrote {args.output}")
-    return 0 if report["all_passed"] else 1
+    return write_rows(args.output, rows, benchmark="offline monitors vs rtamt 0.4.10 (median wall time, "
+                      "full robustness signals)", **meta, quick=args.quick, seed=args.seed)
 
 
 if __name__ == "__main__":

@@ -17,38 +17,29 @@ as a floor: the least any Python monitor can cost per update. Prints a table and
 
 from __future__ import annotations
 
+import abc
 import argparse
 import collections
-import json
-import logging
 import os
-import platform
 import statistics
 import sys
 import time
-import warnings
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 
-with warnings.catch_warnings():
-    warnings.simplefilter("ignore", DeprecationWarning)  # antlr4, which rtamt uses, imports typing.io
-    import rtamt
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from monitors import FORMULAS  # the same formulas as the offline benchmark
 
 import sgda_spec
+from benchmarks._common import INTERSECTION_SPEC, RESULTS, metadata, print_header, rtamt_spec, write_rows
+from benchmarks.monitors import FORMULAS  # the same formulas as the offline benchmark
 from sgda_spec.monitor import offline
 from sgda_spec.monitor.online import OnlineMonitor, PartitionOnlineMonitor
 from sgda_spec.monitor.program import lower
 
-RESULTS = Path(__file__).resolve().parent / "results" / "online.json"
 WARM_UP = 200
 TARGET = 10.0  # issue 5: at least 10x faster than rtamt per update
 
@@ -72,45 +63,52 @@ class Row:
     exact: bool
 
 
-class Ours:
-    """Our monitor, fed the stream chunk by chunk."""
+class _Stream(abc.ABC):
+    """A long-lived monitor of one stream, fed chunk by chunk after a warm-up."""
 
-    def __init__(self, key: str, x: list[float], y: list[float]) -> None:
-        self.update = OnlineMonitor(lower([FORMULAS[key][1]])).update
+    def __init__(self, x: list[float], y: list[float]) -> None:
         self.x, self.y, self.k = x, y, 0
         self.run(WARM_UP)
 
     def run(self, count: int) -> float:
         """Seconds per update over the next ``count`` samples."""
-        update, x, y, k = self.update, self.x, self.y, self.k
+        k = self.k
         start = time.perf_counter()
-        for i in range(k, k + count):
-            update(float(i), x=x[i], y=y[i])
+        self.feed(k, k + count)
         self.k = k + count
         return (time.perf_counter() - start) / count
 
+    @abc.abstractmethod
+    def feed(self, start: int, stop: int) -> None:
+        """Updates the monitor with samples ``start`` to ``stop - 1`` in a loop of its own: the time per
+        update is the loop's, so no call may stand between the loop and the monitor."""
 
-class Rtamt(Ours):
-    """rtamt's online monitor (future formulas pastified, as it requires), fed the same way."""
+
+class Ours(_Stream):
+    """Our online monitor."""
 
     def __init__(self, key: str, x: list[float], y: list[float]) -> None:
-        spec = rtamt.StlDiscreteTimeSpecification()
-        spec.declare_var("x", "float")
-        spec.declare_var("y", "float")
-        spec.spec = FORMULAS[key][0]
-        spec.parse()
-        spec.pastify()
-        self.spec = spec
-        self.x, self.y, self.k = x, y, 0
-        self.run(WARM_UP)
+        self.update = OnlineMonitor(lower([FORMULAS[key][1]])).update
+        super().__init__(x, y)
 
-    def run(self, count: int) -> float:
-        spec, x, y, k = self.spec, self.x, self.y, self.k
-        start = time.perf_counter()
-        for i in range(k, k + count):
+    def feed(self, start: int, stop: int) -> None:
+        update, x, y = self.update, self.x, self.y
+        for i in range(start, stop):
+            update(float(i), x=x[i], y=y[i])
+
+
+class Rtamt(_Stream):
+    """rtamt's online monitor, future formulas pastified, as it requires."""
+
+    def __init__(self, key: str, x: list[float], y: list[float]) -> None:
+        self.spec = rtamt_spec(FORMULAS[key][0], ("x", "y"))
+        self.spec.pastify()
+        super().__init__(x, y)
+
+    def feed(self, start: int, stop: int) -> None:
+        spec, x, y = self.spec, self.x, self.y
+        for i in range(start, stop):
             spec.update(i, [("x", x[i]), ("y", y[i])])
-        self.k = k + count
-        return (time.perf_counter() - start) / count
 
 
 def deque_round(x: list[float], count: int) -> float:
@@ -165,9 +163,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="10 rounds instead of 40")
     parser.add_argument("--formulas", default="dbc", help="which of (b), (c), (d) to run, e.g. 'd'")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--output", type=Path, default=RESULTS)
+    parser.add_argument("--output", type=Path, default=RESULTS / "online.json")
     args = parser.parse_args(argv)
-    logging.getLogger().setLevel(logging.ERROR)  # rtamt logs a warning per parse
+    meta = metadata(__file__, argv)
 
     # Rounds alternate short chunks of the two monitors, so that they share the machine's load; the
     # ratio is the median over rounds of the two chunks' ratio.
@@ -178,10 +176,8 @@ def main(argv: list[str] | None = None) -> int:
     x_array, y_array = rng.uniform(-1, 1, total), rng.uniform(0, 1, total)
     x, y = x_array.tolist(), y_array.tolist()
 
-    header = (f"{'formula':<9}{'delay':>6}{'rtamt us':>11}{'ours us':>10}{'ratio':>9}{'target':>8}"
-              "  pass  exact")
-    print(header)
-    print("-" * len(header))
+    print_header(f"{'formula':<9}{'delay':>6}{'rtamt us':>11}{'ours us':>10}{'ratio':>9}{'target':>8}"
+                 "  pass  exact")
     rows: list[Row] = []
     for key in args.formulas:
         rtamt_chunk = 10 if key == "c" else 50
@@ -209,31 +205,17 @@ def main(argv: list[str] | None = None) -> int:
 
     floor_us = min(deque_round(x, ours_chunk) for _ in range(rounds)) * 1e6
     print(f"python deque, (d) alone: {floor_us:.2f} us per update (the floor for a Python monitor)")
-    spec = sgda_spec.load_spec(Path(__file__).resolve().parents[1] / "specs" / "intersection.spec")
+    spec = sgda_spec.load_spec(INTERSECTION_SPEC)
     columns = {"gap": rng.uniform(0.1, 5, total).tolist(), "speed": rng.uniform(0.1, 3, total).tolist(),
                "brake": rng.uniform(0, 0.3, total).tolist()}
     partition_us = min(partition_round(spec, columns, ours_chunk) for _ in range(rounds)) * 1e6
     print(f"partition monitor, specs/intersection.spec (3 properties, verdicts every update): "
           f"{partition_us:.2f} us per update")
 
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    report = {
-        "benchmark": "online monitors vs rtamt 0.4.10 online (least time per update over rounds)",
-        "command": " ".join(["python", "benchmarks/online.py", *(sys.argv[1:] if argv is None else argv)]),
-        "quick": args.quick,
-        "seed": args.seed,
-        "python": platform.python_version(),
-        "machine": platform.machine(),
-        "cpus": os.cpu_count(),
-        "load_average": os.getloadavg()[0],
-        "rows": [asdict(r) for r in rows],
-        "python_deque_floor_us": floor_us,
-        "partition_intersection_us": partition_us,
-        "all_passed": all(r.passed for r in rows),
-    }
-    args.output.write_text(json.dumps(report, indent=2) + "\n")
-    print(f"wrote {args.output}")
-    return 0 if report["all_passed"] else 1
+    return write_rows(args.output, rows,
+                      benchmark="online monitors vs rtamt 0.4.10 online (least time per update over rounds)",
+                      **meta, quick=args.quick, seed=args.seed, python_deque_floor_us=floor_us,
+                      partition_intersection_us=partition_us)
 
 
 if __name__ == "__main__":

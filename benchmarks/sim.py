@@ -21,9 +21,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -35,13 +33,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import sim
+from benchmarks._common import INTERSECTION_SPEC, RESULTS, ROOT, metadata, write_results
 from sim.parallel import process_pool
-
-ROOT = Path(__file__).resolve().parents[1]
 
 TARGET_STEPS_PER_CORE = 8000.0
 TARGET_SCALING = 1.6
-SPEC = ROOT / "specs" / "intersection.spec"
 
 
 def _conditions(n: int, seed: int) -> tuple[list[sim.Conditions], list[int]]:
@@ -144,7 +140,7 @@ def _cells(task: tuple[str, int, int, int]) -> list[int]:
     episodes = [
         sim.rollout(driver, c, seed=s) for c, s in zip(conditions[offset:], seeds[offset:], strict=True)
     ]
-    evaluation = sgda_spec.load_spec(SPEC).evaluate([e.signals for e in episodes])
+    evaluation = sgda_spec.load_spec(INTERSECTION_SPEC).evaluate([e.signals for e in episodes])
     return [int(c) for c in evaluation.cells]
 
 
@@ -199,7 +195,8 @@ def _print_speed(figures: dict[str, float], load: float, checks: dict[str, bool]
 
 
 def _print_coverage(counts: dict[str, list[int]], episodes: int, seed: int) -> None:
-    print(f"cells of {SPEC.relative_to(ROOT)}, {episodes} uniform-prior episodes per expert (seed {seed})")
+    print(f"cells of {INTERSECTION_SPEC.relative_to(ROOT)}, {episodes} uniform-prior episodes per expert "
+          f"(seed {seed})")
     print(f"{'cell':>4}  {'':<62}" + "".join(f"{e:>11}" for e in counts))
     for index in range(8):
         print(f"{index:>4}  {_describe_cell(index):<62}" + "".join(f"{counts[e][index]:>11}" for e in counts))
@@ -219,22 +216,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=2, help="processes for the coverage run")
     args = parser.parse_args(argv)
 
+    meta = metadata(__file__, argv)
     results: dict[str, object] = {
-        "python": platform.python_version(),
-        "machine": platform.machine(),
-        "cpus": os.cpu_count(),
+        **meta,
         "targets": {"steps_per_s_per_core": TARGET_STEPS_PER_CORE, "scaling_2_processes": TARGET_SCALING},
     }
     checks: dict[str, bool] = {}
     if args.speed:
-        load = os.getloadavg()[0]
         figures = speed(args.repeats, args.episodes)
-        results["load_average_before"] = load
         results["speed"] = figures
         checks["autopilot 1 process"] = figures["autopilot_steps_per_s_1_process"] >= TARGET_STEPS_PER_CORE
         checks["autopilot 2 processes"] = figures["scaling_2_processes"] >= TARGET_SCALING
         checks["MLP lock-step"] = figures["mlp_lockstep_steps_per_s"] >= TARGET_STEPS_PER_CORE
-        _print_speed(figures, load, checks)
+        _print_speed(figures, meta["load_average"], checks)
     if args.coverage > 0:
         counts = coverage(args.coverage, args.seed, args.jobs)
         results["coverage"] = {"episodes": args.coverage, "seed": args.seed, "cells": counts}
@@ -244,10 +238,8 @@ def main(argv: list[str] | None = None) -> int:
         _print_coverage(counts, args.coverage, args.seed)
 
     results["checks"] = checks
-    out = ROOT / "benchmarks" / "results" / "sim.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(results, indent=2) + "\n")
-    print(f"\nwrote {out.relative_to(ROOT)}")
+    print()
+    write_results(RESULTS / "sim.json", results)
     missed = [name for name, ok in checks.items() if not ok]
     if missed:
         print("missed: " + "; ".join(missed))

@@ -17,12 +17,8 @@ use one thread too). Prints a table and writes ``benchmarks/results/torch_backen
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import sys
-import time
-from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -32,30 +28,19 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from monitors import FORMULAS  # the same formulas as the offline benchmark
-
+from benchmarks._common import (
+    RESULTS,
+    least_seconds,
+    max_abs_difference,
+    metadata,
+    print_header,
+    write_results,
+)
+from benchmarks.monitors import FORMULAS  # the same formulas as the offline benchmark
 from sgda_spec.monitor import offline
 from sgda_spec.monitor import torch_backend as tb
 from sgda_spec.monitor.program import lower
-
-RESULTS = Path(__file__).resolve().parent / "results" / "torch_backend.json"
-
-
-def least_seconds(call: Callable[[], object], *, budget: float, max_runs: int = 50) -> float:
-    times: list[float] = []
-    spent = 0.0
-    while len(times) < max_runs:
-        start = time.perf_counter()
-        call()
-        elapsed = time.perf_counter() - start
-        times.append(elapsed)
-        spent += elapsed
-        if spent > budget and len(times) >= 3:
-            break
-    # The least time: what a shared machine perturbs least (as timeit advises).
-    return min(times)
 
 
 @dataclass
@@ -98,10 +83,7 @@ def bench(key: str, x: np.ndarray, y: np.ndarray, *, budget: float) -> Row:
 
     expected = offline.run(program, numpy_signals, lengths).robustness[0]
     got = tb.run(program, t64, lengths_t).robustness[0].numpy()
-    finite = np.isfinite(expected)
-    if not np.array_equal(np.isinf(expected), np.isinf(got)):
-        raise SystemExit(f"({key}) infinities differ from numpy")
-    difference = float(np.max(np.abs(expected[finite] - got[finite]), initial=0.0))
+    difference = max_abs_difference(expected, got)
     if difference > 1e-12:
         raise SystemExit(f"({key}) torch float64 differs from numpy by {difference:g}")
     return Row(key, n, length, numpy_s * 1e3, torch64_s * 1e3, torch32_s * 1e3, smooth_s * 1e3,
@@ -114,8 +96,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--threads", type=int, default=1, help="torch.set_num_threads (default 1)")
     parser.add_argument("--formulas", default="abcde")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--output", type=Path, default=RESULTS)
+    parser.add_argument("--output", type=Path, default=RESULTS / "torch_backend.json")
     args = parser.parse_args(argv)
+    meta = metadata(__file__, argv)
     torch.set_num_threads(args.threads)
 
     rng = np.random.default_rng(args.seed)
@@ -123,10 +106,8 @@ def main(argv: list[str] | None = None) -> int:
     budget = 0.3 if args.quick else 1.5
     cases = [(rng.uniform(-1, 1, shape), rng.uniform(0, 1, shape)) for shape in shapes]
 
-    header = (f"{'formula':<8}{'traces x T':>13}{'numpy ms':>10}{'torch64':>9}{'torch32':>9}{'smooth32':>9}"
-              f"{'+backward':>10}   numpy/torch: f64   f32  smooth")
-    print(header)
-    print("-" * len(header))
+    print_header(f"{'formula':<8}{'traces x T':>13}{'numpy ms':>10}{'torch64':>9}{'torch32':>9}"
+                 f"{'smooth32':>9}{'+backward':>10}   numpy/torch: f64   f32  smooth")
     rows: list[Row] = []
     for key in args.formulas:
         for x, y in cases:
@@ -138,24 +119,15 @@ def main(argv: list[str] | None = None) -> int:
                   f"{row.ratio64:>19.2f}{row.ratio32:>6.2f}{row.ratio_smooth32:>8.2f}", flush=True)
     print("times in ms (least of the runs); ratios above 1: torch faster than numpy")
 
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    report = {
+    write_results(args.output, {
         "benchmark": "torch back end (CPU) vs the numpy back end (least wall time of the runs, full signals)",
-        "command": " ".join(["python", "benchmarks/torch_backend.py",
-                             *(sys.argv[1:] if argv is None else argv)]),
+        **meta,
+        "torch": torch.__version__,
         "quick": args.quick,
         "threads": args.threads,
         "seed": args.seed,
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "torch": torch.__version__,
-        "machine": platform.machine(),
-        "cpus": os.cpu_count(),
-        "load_average": os.getloadavg()[0],
         "rows": [asdict(r) for r in rows],
-    }
-    args.output.write_text(json.dumps(report, indent=2) + "\n")
-    print(f"wrote {args.output}")
+    })
     return 0
 
 
