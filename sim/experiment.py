@@ -225,7 +225,14 @@ def configure_experiment(parser: argparse.ArgumentParser) -> Callable[[argparse.
         default=",".join(METHODS),
         help=f"comma-separated methods to compare (default: {','.join(METHODS)})",
     )
-    add("--seeds", type=whole_number, nargs="+", default=[0], metavar="SEED", help="seeds (default: 0)")
+    add(
+        "--seeds",
+        type=whole_number,
+        nargs="+",
+        default=[0],
+        metavar="SEED",
+        help="seeds (default: 0); a later run with other seeds adds them to the same run directory",
+    )
     add("--quick", action="store_true", help="small sizes for a demo that finishes in a few minutes")
     sizes = parser.add_argument_group("sizes (defaults: the paper's, or --quick's)")
     sizes.add_argument("--initial", type=whole_number, help=f"initial expert episodes ({PAPER.initial})")
@@ -352,7 +359,10 @@ def from_arguments(args: argparse.Namespace) -> tuple[Problem, ExperimentConfig,
     if args.run_dir is not None:
         run_dir = Path(args.run_dir)
     else:
-        identity = json.dumps([dict(problem.description), config.to_json()], sort_keys=True)
+        from sgda_spec.sgda.runner import run_identity
+
+        # Without the seeds: a run with more seeds extends the directory of one with fewer.
+        identity = json.dumps(run_identity(problem, config), sort_keys=True)
         digest = hashlib.sha256(identity.encode()).hexdigest()[:8]
         run_dir = Path("runs") / f"{args.expert}-{args.maneuver}{'-quick' if args.quick else ''}-{digest}"
     return problem, config, run_dir

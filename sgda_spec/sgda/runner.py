@@ -19,7 +19,7 @@ import signal
 import sys
 import time
 import traceback
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -50,6 +50,19 @@ def manifest(problem: Problem, config: ExperimentConfig) -> dict[str, Any]:
         "problem": store.to_jsonable(problem.description),
         "config": config.to_json(),
     }
+
+
+def run_identity(problem: Problem, config: ExperimentConfig) -> dict[str, Any]:
+    """What a run directory must share with a run to be resumed or extended by it: everything but the
+    seeds. Each seed's jobs depend on that seed alone (and the test set on none), so one directory can
+    take more seeds later; its manifest lists every seed any run asked of it."""
+    identity: dict[str, Any] = json.loads(json.dumps(manifest(problem, config)))
+    del identity["config"]["seeds"]
+    return identity
+
+
+def _seeds_of(found: dict[str, Any]) -> tuple[int, ...]:
+    return tuple(int(s) for s in found["config"]["seeds"])
 
 
 def _differences(old: Any, new: Any, prefix: str = "") -> list[str]:
@@ -93,15 +106,20 @@ def _refuse(run_dir: Path, differences: list[str]) -> None:
         )
 
 
-def check_run_dir(run_dir: Path, expected: dict[str, Any]) -> bool:
-    """Whether ``run_dir`` holds a run of ``expected`` to resume (False: no run there yet); raises
-    ConfigError if it holds another configuration."""
+def _identity_differences(found: dict[str, Any], problem: Problem, config: ExperimentConfig) -> list[str]:
+    stored = json.loads(json.dumps(found))
+    stored.get("config", {}).pop("seeds", None)
+    return _differences(stored, run_identity(problem, config))
+
+
+def check_run_dir(run_dir: Path, problem: Problem, config: ExperimentConfig) -> tuple[int, ...] | None:
+    """The seeds of the run in ``run_dir`` that ``config`` resumes or extends (None: no run there yet);
+    raises ConfigError if it holds another configuration."""
     found = _stored_manifest(run_dir)
     if found is None:
-        return False
-    # Round-trip through JSON so tuples and lists compare equal.
-    _refuse(run_dir, _differences(found, json.loads(json.dumps(expected))))
-    return True
+        return None
+    _refuse(run_dir, _identity_differences(found, problem, config))
+    return _seeds_of(found)
 
 
 @contextlib.contextmanager
@@ -330,23 +348,32 @@ def _report_so_far(
     found = _stored_manifest(root)
     if found is None:
         raise ConfigError(f"there is no run of this configuration in {root}")
-    differences = _differences(found, json.loads(json.dumps(manifest(problem, config))))
+    differences = _identity_differences(found, problem, config)
     changed = [d.split(":")[0] for d in differences if d.split(":")[0].endswith(FINGERPRINT_SUFFIX)]
     _refuse(root, [d for d in differences if not d.split(":")[0].endswith(FINGERPRINT_SUFFIX)])
     stored = dataclasses.replace(problem, description=found["problem"])
-    planner = Planner(loop._Context(stored, config, str(root)), n_cells=n_cells, lookahead=1)
-    seeds = planner.evaluated_seeds()
-    if not planner.test_done or not seeds:
+    return _write_report(root, stored, config, _seeds_of(found), spec, n_cells,
+                         wall_seconds=None, job_seconds={}, changed_since=changed)
+
+
+def _write_report(root: Path, problem: Problem, config: ExperimentConfig, seeds: tuple[int, ...], spec: Any,
+                  n_cells: int, *, wall_seconds: float | None, job_seconds: dict[str, float],
+                  changed_since: Sequence[str] = ()) -> dict[str, Any]:
+    """The report of every seed of ``seeds`` (the run directory's) evaluated so far."""
+    whole = dataclasses.replace(config, seeds=seeds)
+    planner = Planner(loop._Context(problem, whole, str(root)), n_cells=n_cells, lookahead=1)
+    evaluated = planner.evaluated_seeds()
+    if not planner.test_done or not evaluated:
         raise ConfigError(f"nothing to report yet: no seed of the run in {root} has been evaluated")
     return report.write_report(
         root,
-        stored,
-        dataclasses.replace(config, seeds=tuple(seeds)),
+        problem,
+        dataclasses.replace(config, seeds=tuple(evaluated)),
         spec,
-        wall_seconds=None,
-        job_seconds={},
-        configured_seeds=config.seeds,
-        changed_since=changed,
+        wall_seconds=wall_seconds,
+        job_seconds=job_seconds,
+        configured_seeds=seeds,
+        changed_since=changed_since,
     )
 
 
@@ -379,17 +406,18 @@ def run_experiment(
         )
     if report_only:
         return _report_so_far(root, problem, config, spec, n_cells)
-    expected = manifest(problem, config)
-    resume = check_run_dir(root, expected)
+    stored_seeds = check_run_dir(root, problem, config)
+    known = stored_seeds or ()
+    seeds = (*known, *(s for s in config.seeds if s not in known))
     root.mkdir(parents=True, exist_ok=True)
     with _locked(root):
-        if not resume:
-            store.write_json(root / _MANIFEST, expected)
+        if seeds != stored_seeds:
+            store.write_json(root / _MANIFEST, manifest(problem, dataclasses.replace(config, seeds=seeds)))
         store.remove_partial(root)
         ctx = loop._Context(problem, config, str(root))
         planner = Planner(ctx, n_cells=n_cells, lookahead=max(1, workers))
-        seeds, methods = len(config.seeds), len(config.methods)
-        total = 1 + seeds * (1 + methods + methods + 1)
+        methods = len(config.methods)
+        total = 1 + len(config.seeds) * (1 + methods + methods + 1)
         remaining = total - sum(1 for key in planner.done if _counted(key)) - (1 if planner.test_done else 0)
         enabled = sys.stderr.isatty() if progress is None else progress
         emit = None if log is None else (lambda line: print(line, file=log, flush=True))
@@ -408,7 +436,7 @@ def run_experiment(
             wall = time.perf_counter() - start
             # Kept apart from the report (which a later report-only call rewrites), interrupted ones too.
             _record_invocation(root, started, wall, workers, display.durations, completed=completed)
-        results = report.write_report(
-            root, problem, config, spec, wall_seconds=wall, job_seconds=display.durations
+        results = _write_report(
+            root, problem, config, seeds, spec, n_cells, wall_seconds=wall, job_seconds=display.durations
         )
     return results

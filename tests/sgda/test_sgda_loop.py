@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -252,6 +253,33 @@ def test_a_run_directory_of_another_configuration_is_refused_before_any_work(
     with pytest.raises(ConfigError, match="different configuration"):
         run_experiment(toy.problem(noise=0.2), CONFIG, root, workers=0, progress=False)
     assert sorted(str(p) for p in root.rglob("*")) == before
+
+
+def test_more_seeds_extend_a_run_directory_and_the_report_covers_them_all(
+    reference: tuple[Path, dict[str, Any], Any], tmp_path: Path
+) -> None:
+    root, results, _ = reference
+    run_dir = tmp_path / "run"
+    shutil.copytree(root, run_dir)
+    Recording.log, Recording.fail_at = [], None
+    extended = run_experiment(recording_problem(), replace(CONFIG, seeds=(1,)), run_dir, workers=0,
+                              progress=False)
+    # Only seed 1 ran (the test set and seed 0 were there); the report covers both seeds.
+    demos = sum(1 for kind, _, _ in Recording.log if kind == "demonstration")
+    assert demos == CONFIG.initial_episodes + len(METHODS) * CONFIG.rounds * CONFIG.selected
+    assert extended["config"]["seeds"] == [0, 1]
+    assert json.loads((run_dir / "run.json").read_text())["config"]["seeds"] == [0, 1]
+    for learner, method in results["methods"].items():
+        assert set(extended["methods"][learner]["seeds"]) == {"0", "1"}
+        assert extended["methods"][learner]["seeds"]["0"] == method["seeds"]["0"]
+    # Seeds are independent: seed 1 alone, in a directory of its own, gives the same results.
+    alone = run_experiment(toy.problem(), replace(CONFIG, seeds=(1,)), tmp_path / "alone", workers=0,
+                           progress=False)
+    for learner, method in alone["methods"].items():
+        assert extended["methods"][learner]["seeds"]["1"] == method["seeds"]["1"]
+    # A report-only call reports every seed of the directory, whichever seeds it names.
+    again = run_experiment(toy.problem(), CONFIG, run_dir, workers=0, progress=False, report_only=True)
+    assert again["config"]["seeds"] == [0, 1]
 
 
 def test_bad_configurations_are_refused(tmp_path: Path) -> None:
