@@ -7,7 +7,8 @@ partition used for specification-guided data aggregation.
     live = spec.online(period=0.05)                       # inside a step loop:
     verdict = live.update(t, gap=gap, speed=speed, brake=brake)  # .cell once every property is decided
 
-``Monitor.torch()`` gives the same monitors on torch tensors; torch is imported only then.
+``Monitor.torch()`` and ``Spec.torch()`` give the same monitors (and cells) on torch tensors; torch is
+imported only then.
 """
 
 from .errors import SpecError, SpecNameError, SpecSyntaxError, SpecTypeError, SpecValueError, TraceError

@@ -31,7 +31,7 @@ from .traces import Batch, collect, is_columns
 from .unparse import unparse
 
 if TYPE_CHECKING:  # torch stays an optional import: Monitor.torch imports the back end when called
-    from .monitor.torch_backend import TorchMonitor
+    from .monitor.torch_backend import TorchMonitor, TorchPartitionMonitor
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -119,6 +119,14 @@ class Spec:
         all are decided, the partition cell, so an episode can end as soon as its cell is known."""
         return PartitionOnlineMonitor(self.program(period=period), names=[p.name for p in self.properties],
                                       signal_types=self._types)
+
+    def torch(self, *, period: float = 1.0, temperature: float | None = None) -> TorchPartitionMonitor:
+        """All properties on torch tensors at time 0, with their cells and each trace's robustness of
+        being in a given cell (``cell_robustness``): exact or, with a ``temperature``, smooth and
+        differentiable, for gradient-based falsification or training losses. Needs torch installed."""
+        from .monitor.torch_backend import TorchPartitionMonitor
+
+        return TorchPartitionMonitor(self.program(period=period), temperature=temperature)
 
     def _signal_types(self, nodes: list[ast.Node]) -> dict[str, ast.SignalType]:
         used: set[str] = set()

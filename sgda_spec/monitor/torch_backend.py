@@ -28,6 +28,7 @@ torch is imported only by this module: ``import sgda_spec`` and the numpy monito
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -54,6 +55,7 @@ from sgda_spec.monitor.program import (
     chosen_outputs,
     reachable,
 )
+from sgda_spec.partition import MAX_INT64_PROPERTIES
 
 Tensor = torch.Tensor
 _INF = math.inf
@@ -174,8 +176,7 @@ def run(program: Program, signals: Mapping[str, Any], lengths: Any = None, *,
     other inputs). ``outputs`` selects outputs by position in ``program.outputs`` (default: all);
     ``temperature`` selects smooth robustness (see the module docstring). Verdicts do not depend on
     it."""
-    if temperature is not None and not (temperature > 0 and math.isfinite(temperature)):
-        raise ValueError(f"temperature must be positive and finite, got {temperature!r}")
+    _check_temperature(temperature)
     chosen = chosen_outputs(program, outputs)
     batch = _Batch.of(program, signals, lengths, dtype=dtype, device=device)
     lattice = _EXACT if temperature is None else _soft_lattice(temperature)
@@ -193,8 +194,7 @@ class TorchMonitor:
 
     def __init__(self, program: Program, output: int = 0, *, temperature: float | None = None) -> None:
         chosen_outputs(program, [output])
-        if temperature is not None and not (temperature > 0 and math.isfinite(temperature)):
-            raise ValueError(f"temperature must be positive and finite, got {temperature!r}")
+        _check_temperature(temperature)
         self.program = program
         self.output = output
         self.temperature = temperature
@@ -204,10 +204,7 @@ class TorchMonitor:
         return f"<TorchMonitor output {self.output} ({kind})>"
 
     def _run(self, signals: Mapping[str, Any], lengths: Any) -> tuple[Tensor, Tensor]:
-        single = any(torch.as_tensor(signals[name]).ndim == 1 for name in self.program.signals
-                     if name in signals)
-        if single:
-            signals = {name: torch.as_tensor(value)[None] for name, value in signals.items()}
+        signals, single = _one_or_many(self.program, signals)
         result = run(self.program, signals, lengths, outputs=[self.output], temperature=self.temperature)
         rob, sat = result.robustness[0], result.satisfied[0]
         return (rob[0], sat[0]) if single else (rob, sat)
@@ -219,6 +216,86 @@ class TorchMonitor:
         return self._run(signals, lengths)[1]
 
     __call__ = robustness
+
+
+class TorchPartitionMonitor:
+    """Every formula of a program at time 0 on torch tensors, with the partition cells they define:
+    what a falsifier or a training loss aiming at one cell needs. For ``(N, T)`` signals (``(T,)``
+    for one trace) ``robustness`` and ``satisfied`` are ``(N, l)`` (``(l,)``), ``cells`` and
+    ``cell_robustness`` ``(N,)`` (scalars), with cells numbered as ``Partition`` numbers them: bit j
+    set iff formula j holds. ``temperature`` as in ``run``; with one, the minimum over formulas in
+    ``cell_robustness`` is smooth too, so a gradient reaches every formula."""
+
+    __slots__ = ("program", "temperature")
+
+    def __init__(self, program: Program, *, temperature: float | None = None) -> None:
+        _check_temperature(temperature)
+        if len(program.outputs) > MAX_INT64_PROPERTIES:
+            raise ValueError(f"{len(program.outputs)} formulas: the cells of more than "
+                             f"{MAX_INT64_PROPERTIES} do not fit an int64 tensor")
+        self.program = program
+        self.temperature = temperature
+
+    def __repr__(self) -> str:
+        kind = "exact" if self.temperature is None else f"smooth, temperature {self.temperature:g}"
+        return f"<TorchPartitionMonitor of {len(self.program.outputs)} formulas ({kind})>"
+
+    def evaluate(self, signals: Mapping[str, Any], lengths: Any = None) -> tuple[Tensor, Tensor]:
+        """Robustness and verdicts at time 0, in one pass: ``(N, l)`` each."""
+        batch, single = _one_or_many(self.program, signals)
+        result = run(self.program, batch, lengths, temperature=self.temperature)
+        if result.robustness:
+            rob = torch.stack([r[:, 0] for r in result.robustness], dim=1)
+            sat = torch.stack([v[:, 0] for v in result.satisfied], dim=1)
+        else:  # no formulas: one cell, which every trace is in
+            n = _Batch.of(self.program, batch, lengths, dtype=None, device=None).shape[0]
+            rob, sat = torch.empty((n, 0), dtype=torch.float64), torch.empty((n, 0), dtype=torch.bool)
+        return (rob[0], sat[0]) if single else (rob, sat)
+
+    def robustness(self, signals: Mapping[str, Any], lengths: Any = None) -> Tensor:
+        return self.evaluate(signals, lengths)[0]
+
+    def satisfied(self, signals: Mapping[str, Any], lengths: Any = None) -> Tensor:
+        return self.evaluate(signals, lengths)[1]
+
+    def cells(self, signals: Mapping[str, Any], lengths: Any = None) -> Tensor:
+        """Each trace's cell, from the exact verdicts (never from the sign of robustness)."""
+        sat = self.satisfied(signals, lengths)
+        bits = torch.tensor([1 << j for j in range(sat.shape[-1])], dtype=torch.int64, device=sat.device)
+        cells: Tensor = (sat.to(torch.int64) * bits).sum(dim=-1)
+        return cells
+
+    def cell_robustness(self, signals: Mapping[str, Any], cell: int, lengths: Any = None) -> Tensor:
+        """How robustly each trace lies in ``cell``: the minimum over formulas of ``+r_j`` where the
+        cell requires formula j and ``-r_j`` where it requires its negation (``inf`` with no formulas).
+        Positive: inside the cell; a sampler or a loss aiming at the cell maximises it."""
+        count = len(self.program.outputs)
+        index = operator.index(cell)
+        if not 0 <= index < 1 << count:
+            raise IndexError(f"cell {cell!r} out of range for {count} formulas ({1 << count} cells)")
+        rob = self.robustness(signals, lengths)
+        signs = torch.tensor([1.0 if index >> j & 1 else -1.0 for j in range(count)], dtype=rob.dtype,
+                             device=rob.device)
+        signed = rob * signs
+        if not count:
+            return torch.full(signed.shape[:-1], _INF, dtype=rob.dtype, device=rob.device)
+        if self.temperature is None:
+            return signed.min(dim=-1).values
+        # The same soft minimum as the formulas' own conjunctions (see the module docstring).
+        return -self.temperature * torch.logsumexp(signed * (-1.0 / self.temperature), dim=-1)
+
+
+def _check_temperature(temperature: float | None) -> None:
+    if temperature is not None and not (temperature > 0 and math.isfinite(temperature)):
+        raise ValueError(f"temperature must be positive and finite, got {temperature!r}")
+
+
+def _one_or_many(program: Program, signals: Mapping[str, Any]) -> tuple[Mapping[str, Any], bool]:
+    """``signals`` as a batch, and whether they were one trace of ``(T,)`` signals (made a batch of one)."""
+    single = any(torch.as_tensor(signals[name]).ndim == 1 for name in program.signals if name in signals)
+    if single:
+        return {name: torch.as_tensor(value)[None] for name, value in signals.items()}, True
+    return signals, False
 
 
 @dataclass

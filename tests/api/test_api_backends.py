@@ -1,11 +1,12 @@
-"""The online and torch back ends through the public API: ``Spec.online``, ``Monitor.online`` and
-``Monitor.torch`` agree with the offline monitors of the same spec."""
+"""The online and torch back ends through the public API: ``Spec.online``, ``Monitor.online``,
+``Monitor.torch`` and ``Spec.torch`` agree with the offline monitors of the same spec."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -173,6 +174,83 @@ def test_the_torch_monitor_takes_padded_batches_and_a_temperature(timed: sgda_sp
     assert gap.grad is not None and torch.isfinite(gap.grad).all() and gap.grad.abs().sum() > 0
     with pytest.raises(ValueError, match="temperature must be positive"):
         monitor.torch(period=PERIOD, temperature=-1.0)
+
+
+def padded(traces: list[dict[str, np.ndarray]], names: tuple[str, ...]) -> dict[str, Any]:
+    import torch
+
+    width = max(len(t[names[0]]) for t in traces)
+    columns = {name: torch.zeros((len(traces), width), dtype=torch.float64) for name in names}
+    for k, trace in enumerate(traces):
+        for name, column in columns.items():
+            column[k, : len(trace[name])] = torch.from_numpy(trace[name])
+    return columns
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_the_spec_torch_monitor_gives_the_offline_verdicts_cells_and_cell_robustness(
+    intersection: sgda_spec.Spec, seed: int
+) -> None:
+    torch = pytest.importorskip("torch")
+    rng = np.random.default_rng(seed)
+    lengths = rng.integers(2, 60, size=6).tolist()
+    traces = [episode(rng, n) for n in lengths]
+    offline = intersection.evaluate(traces)
+    live = intersection.torch(period=PERIOD)
+    columns = padded(traces, intersection.required_signals)
+    robustness, satisfied = live.evaluate(columns, torch.tensor(lengths))
+    np.testing.assert_array_equal(robustness.numpy(), offline.robustness)
+    np.testing.assert_array_equal(satisfied.numpy(), offline.satisfied)
+    np.testing.assert_array_equal(live.cells(columns, torch.tensor(lengths)).numpy(), offline.cells)
+    for cell in intersection.partition:
+        np.testing.assert_array_equal(
+            live.cell_robustness(columns, cell.index, torch.tensor(lengths)).numpy(),
+            intersection.partition.cell_robustness(offline.robustness, cell),
+        )
+    one = {name: torch.from_numpy(traces[0][name]) for name in intersection.required_signals}
+    assert live.robustness(one).shape == (len(intersection.properties),)
+    assert int(live.cells(one)) == offline.cells[0]
+
+
+def test_smooth_cell_robustness_reaches_every_property_and_keeps_the_cells(
+    intersection: sgda_spec.Spec,
+) -> None:
+    torch = pytest.importorskip("torch")
+    rng = np.random.default_rng(7)
+    traces = [episode(rng, 40) for _ in range(4)]
+    columns = padded(traces, intersection.required_signals)
+    exact = intersection.torch(period=PERIOD)
+    smooth = intersection.torch(period=PERIOD, temperature=1e-3)
+    inputs = {name: column.clone().requires_grad_(True) for name, column in columns.items()}
+    # A cell that no trace is in and that needs every property's robustness to move: the target of
+    # a falsifier that looks for collisions with hard braking but no halt.
+    target = 0b010
+    soft = smooth.cell_robustness(inputs, target)
+    soft.sum().backward()
+    for name, column in inputs.items():
+        assert column.grad is not None and torch.isfinite(column.grad).all(), name
+    assert sum(float(column.grad.abs().sum()) > 0 for column in inputs.values()) >= 2
+    hard = exact.cell_robustness(columns, target)
+    assert torch.allclose(soft.detach(), hard, atol=0.05)
+    assert torch.equal(smooth.cells(columns), exact.cells(columns))
+
+
+def test_the_spec_torch_monitor_refuses_bad_cells_and_handles_no_properties(
+    intersection: sgda_spec.Spec,
+) -> None:
+    torch = pytest.importorskip("torch")
+    columns = padded([episode(np.random.default_rng(1), 10)], intersection.required_signals)
+    live = intersection.torch(period=PERIOD)
+    with pytest.raises(IndexError, match=r"cell 8 out of range for 3 formulas \(8 cells\)"):
+        live.cell_robustness(columns, 8)
+    with pytest.raises(ValueError, match="temperature must be positive"):
+        intersection.torch(temperature=0.0)
+    empty = sgda_spec.parse_spec("signal x: float\n").torch()
+    x = {"x": torch.zeros((3, 5), dtype=torch.float64)}
+    assert empty.robustness(x).shape == (3, 0)
+    assert empty.cells(x).tolist() == [0, 0, 0]
+    assert empty.cell_robustness(x, 0).tolist() == [float("inf")] * 3
 
 
 def test_online_monitors_do_not_import_torch() -> None:
