@@ -163,7 +163,7 @@ def _run_render(args: argparse.Namespace) -> int:
             print(f"wrote {args.out} ({frames} frames)")
         else:
             render.plot_episodes(episodes, args.out, size=size)
-            print(f"wrote {args.out} ({len(episodes)} episodes)")
+            print(f"wrote {args.out} ({len(episodes)} episode{'' if len(episodes) == 1 else 's'})")
     except _BadInput as error:
         return _fail("render", str(error))
     except OSError as error:
