@@ -11,7 +11,9 @@ the paper's turns). Each figure is the best of several repeats; the one- and two
 alternate in the same worker processes. Next to each wall-clock rate is the rate
 per second of CPU time the simulating processes got: on this shared 2-core machine other jobs take
 CPU away, which lowers the wall-clock figures (the scaling most) but not these. A pure-Python loop
-timed in the same process is the anchor for how fast the machine runs Python at the moment.
+timed in the same process is the anchor for how fast the machine runs Python at the moment, and the
+same loop run on one and on two workers between the simulator's repeats tells how well the machine
+scales at those moments: work that shares nothing between processes cannot do better.
 
 Coverage counts each expert's episodes per cell of specs/intersection.spec over uniform-prior
 conditions. Prints tables, writes benchmarks/results/sim.json, exits 1 if a target is missed.
@@ -21,10 +23,14 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import math
 import os
 import sys
 import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import TypeVar
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # figures are per core
 
@@ -38,6 +44,8 @@ from sim.parallel import process_pool
 
 TARGET_STEPS_PER_CORE = 8000.0
 TARGET_SCALING = 1.6
+_SPIN_ITERATIONS = 4_000_000  # about 0.2 s
+T = TypeVar("T")
 
 
 def _conditions(n: int, seed: int) -> tuple[list[sim.Conditions], list[int]]:
@@ -101,23 +109,44 @@ def _rates(runs: list[tuple[int, float, float]]) -> tuple[float, float]:
     return max(steps / wall for steps, wall, _ in runs), max(steps / cpu for steps, _, cpu in runs)
 
 
+def _spin(iterations: int) -> tuple[int, float, float]:
+    """(iterations, wall seconds, CPU seconds) of a pure-Python loop: work that shares nothing between
+    processes, so its 2-process scaling is the most this machine gives at the moment."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    total = 0
+    for i in range(iterations):
+        total += i
+    return iterations, time.perf_counter() - wall, time.process_time() - cpu
+
+
+Run = tuple[int, float, float]
+
+
+def _one_then_two(pool: ProcessPoolExecutor, work: Callable[[T], Run], task: T) -> tuple[Run, Run]:
+    """``task`` on one worker, then on both at once (twice the work, the same mix): the runs as
+    (steps, wall seconds, CPU seconds), with the CPU the workers' total so that its rate is per core
+    (it drops if they slow each other)."""
+    one = pool.submit(work, task).result()
+    start = time.perf_counter()
+    parts = list(pool.map(work, [task] * 2))
+    return one, (sum(p[0] for p in parts), time.perf_counter() - start, sum(p[2] for p in parts))
+
+
 def speed(repeats: int, episodes: int) -> dict[str, float]:
     anchor = min(_anchor() for _ in range(3))
-    one_runs, two_runs = [], []
+    sim_runs: list[tuple[Run, Run]] = []
+    spin_runs: list[tuple[Run, Run]] = []
     with process_pool(2) as pool:
         list(pool.map(_expert_steps, [("autopilot", 4, 99)] * 2))  # start and warm up both workers
-        # One and two processes alternate, both in the pool's workers, so that the ratio compares
-        # like with like: the same processes, and the machine's load at about the same moments.
+        # One and two processes alternate, both in the pool's workers, and the pure loop between them,
+        # so that every ratio compares like with like: the same processes, and the machine's speed at
+        # about the same moments (on this shared host it varies by up to 2x from second to second).
         for r in range(repeats):
-            one_runs.append(pool.submit(_expert_steps, ("autopilot", episodes, r)).result())
-            # Each worker runs the single process's episodes: twice the work, the same mix.
-            start = time.perf_counter()
-            parts = list(pool.map(_expert_steps, [("autopilot", episodes, r)] * 2))
-            wall = time.perf_counter() - start
-            # CPU: the workers' total, so that the rate is per core (it drops if they slow each other).
-            two_runs.append((sum(p[0] for p in parts), wall, sum(p[2] for p in parts)))
-    one, one_cpu = _rates(one_runs)
-    two, two_cpu = _rates(two_runs)
+            sim_runs.append(_one_then_two(pool, _expert_steps, ("autopilot", episodes, r)))
+            spin_runs.append(_one_then_two(pool, _spin, _SPIN_ITERATIONS))
+    one, one_cpu = _rates([one for one, _ in sim_runs])
+    two, two_cpu = _rates([two for _, two in sim_runs])
+    spin_scaling = _rates([two for _, two in spin_runs])[0] / _rates([one for one, _ in spin_runs])[0]
     batch, batch_cpu = _rates([_batch_steps(64, 3000 + r) for r in range(repeats)])
     return {
         "anchor_loop_seconds": anchor,
@@ -126,6 +155,7 @@ def speed(repeats: int, episodes: int) -> dict[str, float]:
         "autopilot_steps_per_s_2_processes": two,
         "autopilot_steps_per_cpu_s_2_processes": two_cpu,
         "scaling_2_processes": two / one,
+        "pure_loop_scaling_2_processes": spin_scaling,
         "mlp_lockstep_steps_per_s": batch,
         "mlp_lockstep_steps_per_cpu_s": batch_cpu,
     }
@@ -179,7 +209,7 @@ def _print_speed(figures: dict[str, float], load: float, checks: dict[str, bool]
             "autopilot, 2 processes",
             figures["autopilot_steps_per_s_2_processes"],
             f"{figures['autopilot_steps_per_cpu_s_2_processes']:.0f}",
-            f"x{figures['scaling_2_processes']:.2f} >= {TARGET_SCALING}",
+            f"x{math.floor(100 * figures['scaling_2_processes']) / 100:.2f} >= {TARGET_SCALING}",
             checks["autopilot 2 processes"],
         ),
         (
@@ -192,6 +222,9 @@ def _print_speed(figures: dict[str, float], load: float, checks: dict[str, bool]
     ]
     for label, value, cpu, target, ok in rows:
         print(f"{label:26} {value:9.0f} {cpu:>10} {target:>15}  {'ok' if ok else 'MISSED'}")
+    ceiling = figures["pure_loop_scaling_2_processes"]
+    print(f"a pure-Python loop, interleaved with these runs, scaled x{ceiling:.2f} on 2 processes: the "
+          f"simulator got {figures['scaling_2_processes'] / ceiling:.0%} of what the machine gave")
 
 
 def _print_coverage(counts: dict[str, list[int]], episodes: int, seed: int) -> None:
