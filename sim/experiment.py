@@ -403,6 +403,15 @@ def _run(args: argparse.Namespace) -> int:
         )
         return 130
     print(_summary(results, run_dir))
+    if args.quick:
+        # The README's first command lands here: say what its numbers are worth before anyone quotes them.
+        print(
+            f"--quick trains on {results['config']['initial_episodes']} initial episodes and tests on "
+            f"{results['test_set']['episodes']}: it shows the pipeline end to end, and differences between "
+            "methods at this size are noise. Compare "
+            "methods at the paper's sizes (drop --quick; about 16 min per seed on 2 cores, add seeds with "
+            "--seeds); docs/results.md lists the results measured so far."
+        )
     return 0
 
 

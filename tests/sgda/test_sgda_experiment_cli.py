@@ -60,6 +60,7 @@ def test_tiny_run_end_to_end_then_resume(tmp_path: Path, capsys: pytest.CaptureF
     assert experiment([*TINY, "--run-dir", str(run_dir)]) == 0
     out = capsys.readouterr().out
     assert "SGDA" in out and "Uniform" in out and str(run_dir / "report" / "report.md") in out
+    assert "--quick" not in out
     results = json.loads((run_dir / "report" / "results.json").read_text())
     assert results["problem"]["expert"] == "autopilot" and results["problem"]["maneuver"] == "straight"
     assert results["methods"]["sgda"]["expert_queries"] == {"0": 6}
@@ -73,6 +74,14 @@ def test_tiny_run_end_to_end_then_resume(tmp_path: Path, capsys: pytest.CaptureF
     assert (
         "holds a different configuration (config.learner.epochs: 1 there, 2 now)" in capsys.readouterr().err
     )
+
+
+def test_a_quick_run_says_its_numbers_are_a_demo(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # --quick with the tiny sizes on top: the profile's note, with the sizes the run really used.
+    assert experiment(["--quick", *TINY, "--run-dir", str(tmp_path / "run")]) == 0
+    out = capsys.readouterr().out
+    assert "--quick trains on 4 initial episodes and tests on 6:" in out
+    assert "differences between methods at this size are noise" in out and "docs/results.md" in out
 
 
 def test_turns_learn_the_pedals_and_the_expert_steers(tmp_path: Path) -> None:
