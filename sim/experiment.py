@@ -409,7 +409,7 @@ def _run(args: argparse.Namespace) -> int:
             f"--quick trains on {results['config']['initial_episodes']} initial episodes and tests on "
             f"{results['test_set']['episodes']}: it shows the pipeline end to end, and differences between "
             "methods at this size are noise. Compare "
-            "methods at the paper's sizes (drop --quick; about 16 min per seed on 2 cores, add seeds with "
+            "methods at the paper's sizes (drop --quick; 15-25 min a seed on 2 cores, add seeds with "
             "--seeds); docs/results.md lists the results measured so far."
         )
     return 0
