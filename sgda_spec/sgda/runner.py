@@ -56,8 +56,13 @@ def run_identity(problem: Problem, config: ExperimentConfig) -> dict[str, Any]:
     """What a run directory must share with a run to be resumed or extended by it: everything but the
     seeds. Each seed's jobs depend on that seed alone (and the test set on none), so one directory can
     take more seeds later; its manifest lists every seed any run asked of it."""
-    identity: dict[str, Any] = json.loads(json.dumps(manifest(problem, config)))
-    del identity["config"]["seeds"]
+    return _without_seeds(manifest(problem, config))
+
+
+def _without_seeds(found: dict[str, Any]) -> dict[str, Any]:
+    # Round-trip through JSON so tuples and lists compare equal, and the caller's dict stays whole.
+    identity: dict[str, Any] = json.loads(json.dumps(found))
+    identity.get("config", {}).pop("seeds", None)
     return identity
 
 
@@ -107,9 +112,7 @@ def _refuse(run_dir: Path, differences: list[str]) -> None:
 
 
 def _identity_differences(found: dict[str, Any], problem: Problem, config: ExperimentConfig) -> list[str]:
-    stored = json.loads(json.dumps(found))
-    stored.get("config", {}).pop("seeds", None)
-    return _differences(stored, run_identity(problem, config))
+    return _differences(_without_seeds(found), run_identity(problem, config))
 
 
 def check_run_dir(run_dir: Path, problem: Problem, config: ExperimentConfig) -> tuple[int, ...] | None:
