@@ -4,7 +4,8 @@
     python -m sgda_spec.sgda.docs --check            # exit 1 if docs/results.md is not what they give
 
 Every subdirectory of the results directory but ``learnability`` (which ``python -m sim.learnability
-report`` documents) is a setting: its results.json files (each with its ``.sha256`` sidecar, as runs
+report`` documents; its ceilings of a setting's problem and test set are shown as the setting's upper
+reference) is a setting: its results.json files (each with its ``.sha256`` sidecar, as runs
 and ``sgda-spec report --out`` write them; seeds or methods run apart) are merged as ``sgda-spec
 report`` merges them, and the setting's section states, per other learner, whether SGDA beats it (from
 the statistics: both 95% intervals on one side of 0), then the report's tables, the commands, commits
@@ -19,6 +20,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from ._references import find_references, reference_lines
 from ._statistics import METRIC_NAMES, bounds_text, points, verdict
 from .config import INITIAL
 from .merge import MergeError, merge
@@ -33,7 +35,9 @@ RESULTS = Path("docs/results")
 OUT = Path("docs/results.md")
 PAPER_SETTINGS = ("autopilot-straight", "autopilot-left", "autopilot-right", "student-straight")
 """The paper's four settings, in its order; other settings follow alphabetically."""
-NOT_SETTINGS = ("learnability",)
+LEARNABILITY = "learnability"
+"""The learnability study's directory: not a setting; its ceilings are the settings' upper references."""
+NOT_SETTINGS = (LEARNABILITY,)
 EXIT_BAD_INPUT = 2
 
 
@@ -81,7 +85,7 @@ def _bumped(lines: Sequence[str]) -> list[str]:
     return ["#" + line if line.startswith("## ") else line for line in lines]
 
 
-def _section(name: str, files: list[str], results: Results) -> list[str]:
+def _section(name: str, files: list[str], results: Results, *, root: Path, shown: str) -> list[str]:
     seeds = ", ".join(str(s) for s in results.config.seeds)
     lines = [
         f"## {name} ({len(results.config.seeds)} seeds: {seeds})",
@@ -96,7 +100,14 @@ def _section(name: str, files: list[str], results: Results) -> list[str]:
     lines += [f"- {_sentence(results, other, comparisons[other])}" for other in others]
     if not others:
         lines.append("- No SGDA row in these results: nothing to compare.")
-    return [*lines, *_bumped(tables(results)), *_bumped(provenance_lines(results)), ""]
+    references = find_references(root / LEARNABILITY, results, shown=f"{shown}/{LEARNABILITY}")
+    return [
+        *lines,
+        *_bumped(tables(results)),
+        *_bumped(reference_lines(results, *references)),
+        *_bumped(provenance_lines(results)),
+        "",
+    ]
 
 
 def render(root: Path) -> str:
@@ -133,7 +144,7 @@ def render(root: Path) -> str:
             "",
         ]
     for name, results in zip(names, sections, strict=True):
-        lines += _section(name, files[name], results)
+        lines += _section(name, files[name], results, root=root, shown=shown)
     return "\n".join(lines).rstrip("\n") + "\n"
 
 

@@ -20,6 +20,7 @@ import numpy as np
 from sgda_spec.cli import cell_notation
 
 from . import plots, store
+from ._mechanism import mechanism_lines
 from ._notation import cell_key, row_order
 from ._statistics import PROPOSED, cell_error_lines, comparison_lines, statistics
 from .config import INITIAL, ExperimentConfig, JSONValue, Problem
@@ -557,6 +558,7 @@ def tables(results: Results) -> list[str]:
         *comparison_lines(results),
         *_training_lines(results, rows),
         *_round_lines(results, rows),
+        *mechanism_lines(results, rows),
     ]
 
 

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from sgda_spec.sgda import store
 from sgda_spec.sgda.outcomes import cell_count, classify
 from sgda_spec.sgda.reproducibility import fingerprint
 from sim.learnability import _core
@@ -24,10 +25,9 @@ EXIT_BAD_INPUT = 2
 
 
 def _dump(path: Path, record: dict[str, Any]) -> None:
+    """Atomically, with the SHA-256 sidecar that the report and docs/results.md check on reading."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
-    tmp.replace(path)
+    store.write_bytes(path, (json.dumps(record, indent=1, sort_keys=True) + "\n").encode())
 
 
 def _setting_record(setting: str, env: Any, spec: Any) -> dict[str, Any]:
@@ -211,6 +211,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         run_ceiling(args, log)
     elif args.command == "observability":
         log(f"-> {run_probe(args, log)}")
-    write_report(args.out, args.report)
+    try:
+        write_report(args.out, args.report)
+    except store.DamagedFile as exc:
+        print(f"python -m sim.learnability: error: {exc.filename}: {exc.reason}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     log(f"report: {args.report}")
     return 0

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from sgda_spec.cli import main as cli
-from sgda_spec.sgda import docs
+from sgda_spec.sgda import docs, store
 from sgda_spec.sgda._statistics import statistics, verdict
 from sgda_spec.sgda.merge import merge_paths
 from sgda_spec.sgda.results import EpisodeOutcomes, Results, SeedResult
@@ -41,7 +41,7 @@ def results_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     shutil.copytree(root / "autopilot-straight", root / "another")
     (root / "another" / "second.json").unlink()
     (root / "learnability").mkdir()
-    (root / "learnability" / "ceiling.json").write_text("{}")
+    store.write_json(root / "learnability" / "probe.json", {"kind": "observability"})
     return root
 
 
@@ -93,6 +93,17 @@ def test_a_damaged_results_file_is_one_line(
     assert docs.main(["--results", str(broken), "--out", str(tmp_path / "results.md")]) == 2
     (line,) = capsys.readouterr().err.strip().splitlines()
     assert "first.json: damaged: its bytes do not match" in line and not (tmp_path / "results.md").exists()
+
+
+def test_a_learnability_file_without_its_checksum_is_one_line(
+    results_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    broken = tmp_path / "results"
+    shutil.copytree(results_dir, broken)
+    (broken / "learnability" / "probe.json.sha256").unlink()
+    assert docs.main(["--results", str(broken), "--out", str(tmp_path / "results.md")]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "probe.json: damaged: no checksum was written" in line
 
 
 def test_results_json_stays_small_at_the_papers_sizes(results_dir: Path) -> None:
