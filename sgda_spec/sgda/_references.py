@@ -28,6 +28,9 @@ from .results import Results
 __all__ = ["Reference", "find_references", "reference_lines"]
 
 PROBLEM_KEYS = ("expert", "maneuver", "learner_steers", "demonstration_noise")
+LEARNABLE = 0.5
+"""The bar: a cell counts as learnable by this learner when some reference matches it at least this
+often. Below it, a method's rate on the cell reflects the learner's limit as much as its data."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -131,6 +134,25 @@ def _rate(value: float | None, stderr: float | None) -> str:
     return f"{100 * value:.0f}% ± {100 * (stderr or 0.0):.0f}"
 
 
+def _bar_lines(results: Results, found: Sequence[Reference]) -> list[str]:
+    held = [c for c in row_order(results.cells) if results.test_set.counts[c] > 0]
+    rates = {c: max((r.per_cell[c] or 0.0) for r in found) for c in held}
+    below = [c for c in held if rates[c] < LEARNABLE]
+
+    def named(cells: Sequence[int]) -> str:
+        return ", ".join(f"{cell_notation(results.cells[c].holds)} ({100 * rates[c]:.0f}%)" for c in cells)
+
+    if not below:
+        return [
+            f"Every cell of the test set is learnable by the {LEARNABLE:.0%} bar (best reference per cell)."
+        ]
+    return [
+        f"Below the bar of {LEARNABLE:.0%} (a cell no reference matches that often; best reference per "
+        f"cell): {named(below)}. There the learner falls short even with many times the prior data, so a "
+        "method's rate reflects the learner's limit as much as the data it chose."
+    ]
+
+
 def reference_lines(results: Results, found: Sequence[Reference], skipped: Sequence[str]) -> list[str]:
     """The ``##`` section: a row per reference in the per-cell table's layout, and how the methods'
     overall matching compares with it."""
@@ -170,6 +192,7 @@ def reference_lines(results: Results, found: Sequence[Reference], skipped: Seque
             f"Best method overall: {best[1]}, {100 * best[0]:.1f}%; best reference: BC, {top.variant} on "
             f"{top.episodes} episodes, {100 * top.overall:.1f}% ± {100 * top.overall_stderr:.1f} "
             f"(difference {100 * (best[0] - top.overall):+.1f} points).",
+            *_bar_lines(results, found),
         ]
     if skipped:
         lines += ["", "Not shown: " + "; ".join(skipped) + "."]

@@ -42,6 +42,17 @@ def test_the_committed_straight_setting_gets_the_faithful_ceilings_only(straight
     lines = "\n".join(reference_lines(straight, found, skipped))
     assert "| BC, faithful | 2000 (5x) | 20 | 0 | 67.0% ± 2.1 | 89% ± 2 |" in lines
     assert "The methods get 400 expert episodes." in lines
+    # The bar: cells no reference matches at >= 50% (the best of the two per cell).
+    assert "Below the bar of 50% (a cell no reference matches that often; best reference per cell): " in lines
+    assert "1∧2∧¬3 (19%), 1∧¬2∧3 (0%), ¬1∧2∧¬3 (0%). There the learner" in lines
+
+
+def test_a_reference_above_the_bar_on_every_cell_says_so(straight: Results, tmp_path: Path) -> None:
+    record = json.loads(FAITHFUL.read_text())
+    record["matching"]["per_cell"] = [None if p is None else 0.5 for p in record["matching"]["per_cell"]]
+    _copy(tmp_path, record, "good.json")
+    lines = reference_lines(straight, *find_references(tmp_path, straight, shown="here"))
+    assert lines[-1] == "Every cell of the test set passes the bar of 50% (best reference per cell)."
 
 
 @pytest.mark.parametrize(
