@@ -143,9 +143,7 @@ def _bar_lines(results: Results, found: Sequence[Reference]) -> list[str]:
         return ", ".join(f"{cell_notation(results.cells[c].holds)} ({100 * rates[c]:.0f}%)" for c in cells)
 
     if not below:
-        return [
-            f"Every cell of the test set is learnable by the {LEARNABLE:.0%} bar (best reference per cell)."
-        ]
+        return [f"Every cell of the test set passes the bar of {LEARNABLE:.0%} (best reference per cell)."]
     return [
         f"Below the bar of {LEARNABLE:.0%} (a cell no reference matches that often; best reference per "
         f"cell): {named(below)}. There the learner falls short even with many times the prior data, so a "
