@@ -3,6 +3,10 @@
     python -m sgda_spec.sgda.docs                    # docs/results/<setting>/*.json -> docs/results.md
     python -m sgda_spec.sgda.docs --check            # exit 1 if docs/results.md is not what they give
 
+It also rewrites the summary table between the README's ``results-summary`` markers: per setting, SGDA's
+outcome matching and its difference from each of the paper's baselines, with the bootstrap interval
+and the verdict, and the best upper reference.
+
 Every subdirectory of the results directory but ``learnability`` (which ``python -m sim.learnability
 report`` documents; its ceilings of a setting's problem and test set are shown as the setting's upper
 reference) is a setting: its results.json files (each with its ``.sha256`` sidecar, as runs
@@ -20,12 +24,13 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from ._references import find_references, reference_lines
-from ._statistics import METRIC_NAMES, bounds_text, points, verdict
+from ._references import Reference, find_references, reference_lines
+from ._statistics import METRIC_NAMES, PROPOSED, bounds_text, points, verdict
 from .config import INITIAL
 from .merge import MergeError, merge
 from .merge import load as load_results
-from .report import cell_key, provenance_lines, tables
+from .methods import PAPER_METHODS
+from .report import cell_key, label_of, provenance_lines, tables
 from .results import Results
 from .stats import Difference
 
@@ -33,6 +38,9 @@ __all__ = ["PAPER_SETTINGS", "main", "render", "setting_results"]
 
 RESULTS = Path("docs/results")
 OUT = Path("docs/results.md")
+README = Path("README.md")
+SUMMARY_START = "<!-- results-summary:start (python -m sgda_spec.sgda.docs writes this table) -->"
+SUMMARY_END = "<!-- results-summary:end -->"
 PAPER_SETTINGS = ("autopilot-straight", "autopilot-left", "autopilot-right", "student-straight")
 """The paper's four settings, in its order; other settings follow alphabetically."""
 LEARNABILITY = "learnability"
@@ -110,6 +118,74 @@ def _section(name: str, files: list[str], results: Results, *, root: Path, shown
     ]
 
 
+def _difference_cell(d: Difference | None) -> str:
+    if d is None or d.mean is None:
+        return "-"
+    text = f"{points(d.mean)} {bounds_text(d.bootstrap_interval or d.t_interval)}"
+    return {"beats": f"**{text}**", "is beaten by": f"*{text}*"}.get(verdict(d), text)
+
+
+def _reference_cell(top: Reference | None, cells: Sequence[int] | None) -> str:
+    """The reference's overall rate, or its average over ``cells`` (as the rare-cell metric averages)."""
+    if top is None:
+        return "-"
+    if cells is None:
+        return f"{100 * top.overall:.1f}% (BC, {top.variant}, {top.episodes} episodes)"
+    rates = [top.per_cell[c] for c in cells if top.per_cell[c] is not None]
+    return f"{100 * sum(r for r in rates if r is not None) / len(rates):.1f}%" if rates else "-"
+
+
+def summary_table(root: Path) -> list[str]:
+    """The README's table: a row per setting and metric (overall, rare cells)."""
+    shown = shown_root(root)
+    others = [m for m in PAPER_METHODS if m != PROPOSED] + [INITIAL]
+    lines = [
+        SUMMARY_START,
+        "",
+        "SGDA's outcome matching and SGDA minus each baseline, in points, paired by seed, with the "
+        "bootstrap 95% interval (seeds and test episodes); **bold**: SGDA beats it, *italic*: SGDA is "
+        "beaten by it (both the bootstrap and the paired t interval on that side of 0); plain: neither. "
+        "Reference: the best BC on many prior demonstrations without selection (one seed), on the same "
+        "test set. Details, per cell and per variant: [docs/results.md](docs/results.md).",
+        "",
+    ]
+    directories = settings(root)
+    if not directories:
+        return [*lines, "No results are committed yet.", "", SUMMARY_END]
+    lines += [
+        "| Setting | Seeds | Metric | SGDA | "
+        + " | ".join(f"− {label_of(m)}" for m in others)
+        + " | Reference |",
+        "|---|---|---|---|" + "---|" * len(others) + "---|",
+    ]
+    for directory in directories:
+        results = setting_results(directory, shown=shown)
+        found, _ = find_references(root / LEARNABILITY, results, shown=f"{shown}/{LEARNABILITY}")
+        comparisons = results.statistics.comparisons if results.statistics else {}
+        own = results.methods.get(PROPOSED)
+        for metric, attribute in (("overall", "outcome_matching"), ("rare cells", "rare_macro")):
+            mean = getattr(own.summary, attribute).mean if own else None
+            top = max(found, key=lambda r: r.overall, default=None)
+            reference = _reference_cell(top, results.test_set.rare_cells if metric == "rare cells" else None)
+            cells = [_difference_cell(comparisons.get(m, {}).get(attribute)) for m in others]
+            first_cells = (
+                [directory.name, str(len(results.config.seeds))] if metric == "overall" else ["", ""]
+            )
+            lines.append(
+                f"| {' | '.join(first_cells)} | {metric} | {'-' if mean is None else f'{100 * mean:.1f}%'} | "
+                f"{' | '.join(cells)} | {reference} |"
+            )
+    return [*lines, "", SUMMARY_END]
+
+
+def with_summary(readme: str, root: Path) -> str:
+    """``readme`` with the text between the summary markers replaced by :func:`summary_table`."""
+    start, end = readme.find(SUMMARY_START), readme.find(SUMMARY_END)
+    if start < 0 or end < start:
+        raise MergeError(f"the README has no summary markers ({SUMMARY_START} ... {SUMMARY_END})")
+    return readme[:start] + "\n".join(summary_table(root)) + readme[end + len(SUMMARY_END) :]
+
+
 def render(root: Path) -> str:
     """docs/results.md for the results directory ``root``."""
     shown = shown_root(root)
@@ -152,21 +228,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sgda_spec.sgda.docs", description=__doc__.split("\n")[0])
     parser.add_argument("--results", type=Path, default=RESULTS, help=f"results directory ({RESULTS})")
     parser.add_argument("--out", type=Path, default=OUT, help=f"the Markdown file to write ({OUT})")
-    parser.add_argument("--check", action="store_true", help="write nothing; exit 1 if --out is stale")
+    parser.add_argument(
+        "--readme", type=Path, default=README, help=f"the file holding the summary markers ({README})"
+    )
+    parser.add_argument("--check", action="store_true", help="write nothing; exit 1 if a file is stale")
     args = parser.parse_args(argv)
     try:
-        text = render(args.results)
+        texts = {
+            args.out: render(args.results),
+            args.readme: with_summary(args.readme.read_text(), args.results),
+        }
     except (MergeError, OSError) as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if args.check:
-        current = args.out.read_text() if args.out.exists() else None
-        if current != text:
-            print(f"{args.out} is not what {args.results} gives: run {parser.prog}", file=sys.stderr)
-            return 1
-        return 0
-    args.out.write_text(text)
-    print(f"wrote {args.out} ({len(text.splitlines())} lines, {len(settings(args.results))} settings)")
+        stale = [
+            path for path, text in texts.items() if (path.read_text() if path.exists() else None) != text
+        ]
+        for path in stale:
+            print(f"{path} is not what {args.results} gives: run {parser.prog}", file=sys.stderr)
+        return 1 if stale else 0
+    for path, text in texts.items():
+        path.write_text(text)
+    print(f"wrote {args.out} and the summary in {args.readme} ({len(settings(args.results))} settings)")
     return 0
 
 

@@ -48,15 +48,21 @@ def results_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_docs_are_generated_the_same_on_every_run(
     results_dir: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    out = results_dir.parent / "results.md"
-    assert docs.main(["--results", str(results_dir), "--out", str(out)]) == 0
-    first = out.read_bytes()
-    assert docs.main(["--results", str(results_dir), "--out", str(out)]) == 0
-    assert out.read_bytes() == first
-    assert docs.main(["--results", str(results_dir), "--out", str(out), "--check"]) == 0
+    out, readme = results_dir.parent / "results.md", _readme(results_dir.parent)
+    argv = ["--results", str(results_dir), "--out", str(out), "--readme", str(readme)]
+    assert docs.main(argv) == 0
+    first, summary = out.read_bytes(), readme.read_text()
+    assert docs.main(argv) == 0
+    assert out.read_bytes() == first and readme.read_text() == summary
+    assert docs.main([*argv, "--check"]) == 0
     out.write_text(first.decode().replace("SGDA", "SGDB", 1))
-    assert docs.main(["--results", str(results_dir), "--out", str(out), "--check"]) == 1
-    assert "is not what" in capsys.readouterr().err
+    assert docs.main([*argv, "--check"]) == 1
+    assert "results.md is not what" in capsys.readouterr().err
+    out.write_bytes(first)
+    readme.write_text(summary.replace("| overall |", "| all |", 1))
+    assert docs.main([*argv, "--check"]) == 1
+    assert "README.md is not what" in capsys.readouterr().err
+    readme.write_text(summary)
 
     text = first.decode()
     # The paper's settings first, then the others; learnability is documented by its own generator.
@@ -83,6 +89,44 @@ def test_docs_are_generated_the_same_on_every_run(
     assert sentence in text
 
 
+def _readme(directory: Path) -> Path:
+    readme = directory / "README.md"
+    readme.write_text(
+        f"# Title\n\nBefore.\n\n{docs.SUMMARY_START}\nOLD TABLE\n{docs.SUMMARY_END}\n\nAfter.\n"
+    )
+    return readme
+
+
+def test_the_readme_summary_is_a_row_per_setting_and_metric_between_the_markers(
+    results_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    readme = _readme(tmp_path)
+    argv = ["--results", str(results_dir), "--out", str(tmp_path / "results.md"), "--readme", str(readme)]
+    assert docs.main(argv) == 0
+    text = readme.read_text()
+    assert text.startswith("# Title\n\nBefore.\n\n" + docs.SUMMARY_START) and text.endswith(
+        docs.SUMMARY_END + "\n\nAfter.\n"
+    )
+    assert "OLD TABLE" not in text
+    header = "| Setting | Seeds | Metric | SGDA | − Ind. Props | − Single-Spec | − Uniform | − Initial"
+    assert header in text
+    merged = merge_paths(sorted((results_dir / "autopilot-straight").glob("*.json")))
+    assert merged.statistics is not None
+    uniform = merged.statistics.comparisons["uniform"]["outcome_matching"]
+    assert uniform.mean is not None and uniform.bootstrap_interval is not None
+    low, high = uniform.bootstrap_interval
+    shown = f"{100 * uniform.mean:+.1f} [{100 * low:+.1f}, {100 * high:+.1f}]"
+    (row,) = [line for line in text.splitlines() if line.startswith("| autopilot-straight | 3 | overall |")]
+    assert shown in row
+    # The toy runs have no Ind. Props or Single-Spec, and no reference of their problem.
+    cells = row.strip("| ").split(" | ")
+    assert cells[4:6] == ["-", "-"] and cells[-1] == "-" and cells[6] == shown
+    readme.write_text("no markers\n")
+    assert docs.main(argv) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "the README has no summary markers" in line
+
+
 def test_a_damaged_results_file_is_one_line(
     results_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -90,7 +134,19 @@ def test_a_damaged_results_file_is_one_line(
     shutil.copytree(results_dir, broken)
     path = broken / "another" / "first.json"
     path.write_text(path.read_text().replace('"seeds"', '"seeds" ', 1))
-    assert docs.main(["--results", str(broken), "--out", str(tmp_path / "results.md")]) == 2
+    assert (
+        docs.main(
+            [
+                "--results",
+                str(broken),
+                "--out",
+                str(tmp_path / "results.md"),
+                "--readme",
+                str(_readme(tmp_path)),
+            ]
+        )
+        == 2
+    )
     (line,) = capsys.readouterr().err.strip().splitlines()
     assert "first.json: damaged: its bytes do not match" in line and not (tmp_path / "results.md").exists()
 
@@ -101,7 +157,19 @@ def test_a_learnability_file_without_its_checksum_is_one_line(
     broken = tmp_path / "results"
     shutil.copytree(results_dir, broken)
     (broken / "learnability" / "probe.json.sha256").unlink()
-    assert docs.main(["--results", str(broken), "--out", str(tmp_path / "results.md")]) == 2
+    assert (
+        docs.main(
+            [
+                "--results",
+                str(broken),
+                "--out",
+                str(tmp_path / "results.md"),
+                "--readme",
+                str(_readme(tmp_path)),
+            ]
+        )
+        == 2
+    )
     (line,) = capsys.readouterr().err.strip().splitlines()
     assert "probe.json: damaged: no checksum was written" in line
 
@@ -146,3 +214,5 @@ def test_the_committed_docs_results_md_is_what_the_committed_results_give() -> N
     if not docs.settings(checkout / "docs" / "results"):
         pytest.skip("no results committed under docs/results/<setting>/ yet")
     assert docs.render(checkout / "docs" / "results") == (checkout / "docs" / "results.md").read_text()
+    readme = (checkout / "README.md").read_text()
+    assert docs.with_summary(readme, checkout / "docs" / "results") == readme
