@@ -42,17 +42,25 @@ README = Path("README.md")
 SUMMARY_START = "<!-- results-summary:start (python -m sgda_spec.sgda.docs writes this table) -->"
 SUMMARY_END = "<!-- results-summary:end -->"
 PAPER_SETTINGS = ("autopilot-straight", "autopilot-left", "autopilot-right", "student-straight")
-"""The paper's four settings, in its order; other settings follow alphabetically."""
+"""The paper's four settings, in its order, each followed by its variants; other settings follow
+alphabetically."""
 LEARNABILITY = "learnability"
 """The learnability study's directory: not a setting; its ceilings are the settings' upper references."""
 NOT_SETTINGS = (LEARNABILITY,)
 EXIT_BAD_INPUT = 2
 
 
+def _rank(name: str) -> int:
+    """A setting's place: its paper setting's, for variants of it too (``autopilot-left-frames20``)."""
+    found = (i for i, paper in enumerate(PAPER_SETTINGS) if name == paper or name.startswith(f"{paper}-"))
+    return next(found, len(PAPER_SETTINGS))
+
+
 def settings(root: Path) -> list[Path]:
+    """The settings under ``root``: the paper's in its order, each followed by its variants, then the
+    others alphabetically."""
     found = [p for p in root.iterdir() if p.is_dir() and p.name not in NOT_SETTINGS and any(p.glob("*.json"))]
-    rank = {name: i for i, name in enumerate(PAPER_SETTINGS)}
-    return sorted(found, key=lambda p: (rank.get(p.name, len(rank)), p.name))
+    return sorted(found, key=lambda p: (_rank(p.name), p.name))
 
 
 def shown_root(root: Path) -> str:

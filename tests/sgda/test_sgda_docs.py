@@ -89,6 +89,19 @@ def test_docs_are_generated_the_same_on_every_run(
     assert sentence in text
 
 
+def test_settings_are_the_papers_in_its_order_each_followed_by_its_variants(tmp_path: Path) -> None:
+    names = ["zeta", "student-straight", "autopilot-left-frames20", "autopilot-left", "another",
+             "autopilot-straight-frames20", "autopilot-straight", "learnability"]  # fmt: skip
+    for name in names:
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "r.json").write_text("{}")
+    (tmp_path / "empty").mkdir()
+    assert [p.name for p in docs.settings(tmp_path)] == [
+        "autopilot-straight", "autopilot-straight-frames20", "autopilot-left", "autopilot-left-frames20",
+        "student-straight", "another", "zeta",
+    ]  # fmt: skip
+
+
 def _readme(directory: Path) -> Path:
     readme = directory / "README.md"
     readme.write_text(
