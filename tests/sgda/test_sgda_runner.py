@@ -28,9 +28,9 @@ TINY = [
 INTERRUPTED = "interrupted; completed rounds are kept in"
 
 
-def command(run_dir: Path, *, workers: int) -> list[str]:
+def command(run_dir: Path, *, workers: int, rounds: int = 1) -> list[str]:
     return [sys.executable, "-m", "sgda_spec.cli", "experiment", *TINY, "--workers", str(workers),
-            "--run-dir", str(run_dir)]  # fmt: skip
+            "--rounds", str(rounds), "--run-dir", str(run_dir)]  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -54,11 +54,11 @@ def assert_same_run(a: Path, b: Path) -> None:
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
 
 
-def start_and_wait_for_workers(run_dir: Path, log: Path) -> subprocess.Popen[bytes]:
+def start_and_wait_for_workers(run_dir: Path, log: Path, *, rounds: int = 1) -> subprocess.Popen[bytes]:
     """Starts a 2-worker run and returns once its first step is on disk, while its workers run."""
     with log.open("wb") as out:
         process = subprocess.Popen(
-            command(run_dir, workers=2), stdout=out, stderr=out, start_new_session=True
+            command(run_dir, workers=2, rounds=rounds), stdout=out, stderr=out, start_new_session=True
         )
     deadline = time.monotonic() + 120
     while not (run_dir / "seed0" / "initial" / "SUMS").exists():
@@ -96,7 +96,9 @@ def test_sigterm_and_sigint_end_the_run_cleanly_with_the_same_message_and_status
     tmp_path: Path, signum: signal.Signals, group: bool
 ) -> None:
     run_dir = tmp_path / "run"
-    process = start_and_wait_for_workers(run_dir, tmp_path / "log")
+    # Many rounds, so the run is still going when the signal comes however the machine is loaded
+    # (with one round it once finished first); the signal ends it long before they are done.
+    process = start_and_wait_for_workers(run_dir, tmp_path / "log", rounds=40)
     try:
         children = descendants(process.pid)
         # The command alone (kill PID, timeout), or its whole process group (kill -TERM -PGID).
