@@ -24,6 +24,9 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from sgda_spec.files import atomic_file
+
+from . import plots
 from ._references import Reference, find_references, reference_lines
 from ._statistics import METRIC_NAMES, PROPOSED, bounds_text, points, verdict
 from .config import INITIAL
@@ -41,6 +44,9 @@ OUT = Path("docs/results.md")
 README = Path("README.md")
 SUMMARY_START = "<!-- results-summary:start (python -m sgda_spec.sgda.docs writes this table) -->"
 SUMMARY_END = "<!-- results-summary:end -->"
+FIGURES = Path("docs/images")
+FIGURE_METRICS = {"outcome_matching": "overall", "rare_macro": "rare cells"}
+"""The figures of SGDA minus each baseline: ``results-<metric>.png`` per metric, its name in the text."""
 PAPER_SETTINGS = ("autopilot-straight", "autopilot-left", "autopilot-right", "student-straight")
 """The paper's four settings, in its order, each followed by its variants; other settings follow
 alphabetically."""
@@ -183,7 +189,33 @@ def summary_table(root: Path) -> list[str]:
                 f"| {' | '.join(first_cells)} | {metric} | {'-' if mean is None else f'{100 * mean:.1f}%'} | "
                 f"{' | '.join(cells)} | {reference} |"
             )
-    return [*lines, "", SUMMARY_END]
+    links = [
+        f"![SGDA minus each baseline, {text}](docs/images/results-{m}.png)"
+        for m, text in FIGURE_METRICS.items()
+    ]
+    return [*lines, "", *links, "", SUMMARY_END]
+
+
+def figures(root: Path) -> dict[str, bytes]:
+    """The forest plots, by file name: SGDA minus each of the paper's baselines per setting."""
+    shown = shown_root(root)
+    others = [m for m in PAPER_METHODS if m != PROPOSED] + [INITIAL]
+    found = []
+    for directory in settings(root):
+        statistics = setting_results(directory, shown=shown).statistics
+        found.append((directory.name, statistics.comparisons if statistics else {}))
+    labels = {m: label_of(m) for m in others}
+    return {
+        f"results-{metric}.png": plots.differences(
+            [
+                (name, {m: d[metric] for m, d in comparisons.items() if metric in d})
+                for name, comparisons in found
+            ],
+            metric=text,
+            labels=labels,
+        )
+        for metric, text in FIGURE_METRICS.items()
+    }
 
 
 def with_summary(readme: str, root: Path) -> str:
@@ -217,6 +249,10 @@ def render(root: Path) -> str:
     ]
     if sections:
         lines += [f"Cells: {cell_key(sections[0].properties)}.", ""]
+        lines += [
+            f"![SGDA minus each baseline, {t}](images/results-{m}.png)" for m, t in FIGURE_METRICS.items()
+        ]
+        lines.append("")
     else:
         lines += [f"No results are committed under `{shown}` yet.", ""]
     missing = [name for name in PAPER_SETTINGS if name not in names]
@@ -239,7 +275,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--readme", type=Path, default=README, help=f"the file holding the summary markers ({README})"
     )
-    parser.add_argument("--check", action="store_true", help="write nothing; exit 1 if a file is stale")
+    parser.add_argument(
+        "--figures", type=Path, default=FIGURES, help=f"directory of the summary's figures ({FIGURES})"
+    )
+    parser.add_argument(
+        "--check",
+        action="store_true",
+        help="write nothing; exit 1 if a Markdown file is stale (figures are not compared: their bytes "
+        "depend on the matplotlib version)",
+    )
     args = parser.parse_args(argv)
     try:
         texts = {
@@ -258,6 +302,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1 if stale else 0
     for path, text in texts.items():
         path.write_text(text)
+    args.figures.mkdir(parents=True, exist_ok=True)
+    for name, png in figures(args.results).items():
+        with atomic_file(args.figures / name) as handle:
+            handle.write(png)
     print(f"wrote {args.out} and the summary in {args.readme} ({len(settings(args.results))} settings)")
     return 0
 

@@ -19,19 +19,24 @@ from . import store
 from ._notation import cell_key, row_order
 from .config import INITIAL
 from .results import Results, Stats
+from .stats import Difference
 
-__all__ = ["plots"]
+__all__ = ["differences", "plots"]
 
 _EMPTY = "#bbbbbb"
 
 
-def _save(fig: Any, path: Path) -> Path:
+def _png(fig: Any) -> bytes:
     import matplotlib.pyplot as plt
 
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=120)
     plt.close(fig)
-    store.write_bytes(path, buffer.getvalue())
+    return buffer.getvalue()
+
+
+def _save(fig: Any, path: Path) -> Path:
+    store.write_bytes(path, _png(fig))
     return path
 
 
@@ -184,3 +189,45 @@ def plots(results: Results, directory: Path) -> list[Path]:
         _per_cell(results, directory / "per_cell.png"),
         _confusion(results, directory / "confusion.png"),
     ]  # fmt: skip
+
+
+def differences(
+    settings: list[tuple[str, dict[str, Difference]]], *, metric: str, labels: dict[str, str]
+) -> bytes:
+    """A forest plot of the proposed method minus each baseline (``labels`` names them, in order), one
+    block of rows per setting: the mean over seeds, the bootstrap interval (thick) and the paired t
+    interval (thin). ``settings`` pairs each setting's name with its differences on ``metric``. Returns
+    the PNG (docs/ keeps figures without checksum sidecars)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [(name, other, found[other]) for name, found in settings for other in labels if other in found]
+    fig, ax = plt.subplots(figsize=(7.5, 0.32 * len(rows) + 2.0))
+    for i, (_, other, d) in enumerate(rows):
+        y = len(rows) - 1 - i
+        colour = f"C{list(labels).index(other)}"
+        if d.t_interval is not None:
+            ax.plot([100 * b for b in d.t_interval], [y, y], color=colour, linewidth=1, alpha=0.6,
+                    label="paired t 95% interval" if i == 0 else None)  # fmt: skip
+        if d.bootstrap_interval is not None:
+            ax.plot([100 * b for b in d.bootstrap_interval], [y, y], color=colour, linewidth=5, alpha=0.8,
+                    solid_capstyle="butt", label="bootstrap 95% interval" if i == 0 else None)  # fmt: skip
+        if d.mean is not None:
+            ax.scatter(
+                [100 * d.mean], [y], color="k", s=18, zorder=3, label="mean over seeds" if i == 0 else None
+            )
+    ax.axvline(0, color="#555555", linewidth=1)
+    for i in range(1, len(rows)):
+        if rows[i][0] != rows[i - 1][0]:  # a line between settings
+            ax.axhline(len(rows) - i - 0.5, color="#999999", linestyle="--", linewidth=0.8)
+    ticks = [f"{name}: {labels[other]}" for name, other, _ in rows]
+    ax.set_yticks(range(len(rows))[::-1], ticks, fontsize=8)
+    ax.set_xlabel(f"SGDA minus the baseline, {metric}, points (right of 0: SGDA better)")
+    ax.set_title(f"SGDA against each baseline, paired by seed: {metric}", fontsize=10, pad=20)
+    ax.grid(axis="x", alpha=0.3)
+    ax.set_ylabel("setting: baseline")
+    ax.legend(fontsize=7, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3, frameon=False)
+    fig.tight_layout()
+    return _png(fig)

@@ -49,8 +49,22 @@ def test_docs_are_generated_the_same_on_every_run(
     results_dir: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out, readme = results_dir.parent / "results.md", _readme(results_dir.parent)
-    argv = ["--results", str(results_dir), "--out", str(out), "--readme", str(readme)]
+    figures = results_dir.parent / "images"
+    argv = [
+        "--results",
+        str(results_dir),
+        "--out",
+        str(out),
+        "--readme",
+        str(readme),
+        "--figures",
+        str(figures),
+    ]
     assert docs.main(argv) == 0
+    # The forest plots of SGDA minus each baseline, overall and on the rare cells, linked from both files.
+    for name in ("results-outcome_matching.png", "results-rare_macro.png"):
+        assert (figures / name).read_bytes().startswith(b"\x89PNG")
+        assert f"(images/{name})" in out.read_text() and f"(docs/images/{name})" in readme.read_text()
     first, summary = out.read_bytes(), readme.read_text()
     assert docs.main(argv) == 0
     assert out.read_bytes() == first and readme.read_text() == summary
@@ -114,7 +128,8 @@ def test_the_readme_summary_is_a_row_per_setting_and_metric_between_the_markers(
     results_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     readme = _readme(tmp_path)
-    argv = ["--results", str(results_dir), "--out", str(tmp_path / "results.md"), "--readme", str(readme)]
+    argv = ["--results", str(results_dir), "--out", str(tmp_path / "results.md"), "--readme", str(readme),
+            "--figures", str(tmp_path)]  # fmt: skip
     assert docs.main(argv) == 0
     text = readme.read_text()
     assert text.startswith("# Title\n\nBefore.\n\n" + docs.SUMMARY_START) and text.endswith(
