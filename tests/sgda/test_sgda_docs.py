@@ -8,6 +8,7 @@ import dataclasses
 import json
 import shutil
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -155,51 +156,37 @@ def test_the_readme_summary_is_a_row_per_setting_and_metric_between_the_markers(
     assert "the README has no summary markers" in line
 
 
-def test_a_damaged_results_file_is_one_line(
-    results_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    broken = tmp_path / "results"
-    shutil.copytree(results_dir, broken)
-    path = broken / "another" / "first.json"
+def _break_a_results_file(root: Path) -> None:
+    path = root / "another" / "first.json"
     path.write_text(path.read_text().replace('"seeds"', '"seeds" ', 1))
-    assert (
-        docs.main(
-            [
-                "--results",
-                str(broken),
-                "--out",
-                str(tmp_path / "results.md"),
-                "--readme",
-                str(_readme(tmp_path)),
-            ]
-        )
-        == 2
-    )
-    (line,) = capsys.readouterr().err.strip().splitlines()
-    assert "first.json: damaged: its bytes do not match" in line and not (tmp_path / "results.md").exists()
 
 
-def test_a_learnability_file_without_its_checksum_is_one_line(
-    results_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+def _drop_a_learnability_checksum(root: Path) -> None:
+    (root / "learnability" / "probe.json.sha256").unlink()
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        (_break_a_results_file, "first.json: damaged: its bytes do not match"),
+        (_drop_a_learnability_checksum, "probe.json: damaged: no checksum was written"),
+    ],
+)
+def test_a_damaged_input_file_is_one_line_and_nothing_is_written(
+    results_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], damage: Any, message: str
 ) -> None:
     broken = tmp_path / "results"
     shutil.copytree(results_dir, broken)
-    (broken / "learnability" / "probe.json.sha256").unlink()
-    assert (
-        docs.main(
-            [
-                "--results",
-                str(broken),
-                "--out",
-                str(tmp_path / "results.md"),
-                "--readme",
-                str(_readme(tmp_path)),
-            ]
-        )
-        == 2
-    )
+    damage(broken)
+    readme = _readme(tmp_path)
+    before = readme.read_text()
+    argv = ["--results", str(broken), "--out", str(tmp_path / "results.md"), "--readme", str(readme),
+            "--figures", str(tmp_path / "images")]  # fmt: skip
+    assert docs.main(argv) == 2
     (line,) = capsys.readouterr().err.strip().splitlines()
-    assert "probe.json: damaged: no checksum was written" in line
+    assert message in line
+    assert not (tmp_path / "results.md").exists() and not (tmp_path / "images").exists()
+    assert readme.read_text() == before
 
 
 def test_results_json_stays_small_at_the_papers_sizes(results_dir: Path) -> None:
