@@ -46,6 +46,16 @@ def results_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
+def _sgda_minus_uniform(results_dir: Path) -> tuple[Any, str]:
+    """The merged setting's SGDA minus Uniform overall, and its bootstrap interval as the text shows it."""
+    merged = merge_paths(sorted((results_dir / "autopilot-straight").glob("*.json")))
+    assert merged.statistics is not None
+    overall = merged.statistics.comparisons["uniform"]["outcome_matching"]
+    assert overall.bootstrap_interval is not None and overall.mean is not None
+    low, high = overall.bootstrap_interval
+    return overall, f"[{100 * low:+.1f}, {100 * high:+.1f}]"
+
+
 def test_docs_are_generated_the_same_on_every_run(
     results_dir: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -92,12 +102,7 @@ def test_docs_are_generated_the_same_on_every_run(
     missing = "autopilot-left, autopilot-right, student-straight"
     assert f"Not measured yet (no results committed): {missing}." in text
     # The sentence is the statistics' verdict, with the bootstrap interval.
-    merged = merge_paths(sorted((results_dir / "autopilot-straight").glob("*.json")))
-    assert merged.statistics is not None
-    overall = merged.statistics.comparisons["uniform"]["outcome_matching"]
-    assert overall.bootstrap_interval is not None and overall.mean is not None
-    low, high = overall.bootstrap_interval
-    interval = f"[{100 * low:+.1f}, {100 * high:+.1f}]"
+    overall, interval = _sgda_minus_uniform(results_dir)
     sentence = (
         f"- SGDA {verdict(overall)} Uniform: {100 * overall.mean:+.1f} points {interval} overall (paired t "
     )
@@ -139,12 +144,8 @@ def test_the_readme_summary_is_a_row_per_setting_and_metric_between_the_markers(
     assert "OLD TABLE" not in text
     header = "| Setting | Seeds | Metric | SGDA | − Ind. Props | − Single-Spec | − Uniform | − Initial"
     assert header in text
-    merged = merge_paths(sorted((results_dir / "autopilot-straight").glob("*.json")))
-    assert merged.statistics is not None
-    uniform = merged.statistics.comparisons["uniform"]["outcome_matching"]
-    assert uniform.mean is not None and uniform.bootstrap_interval is not None
-    low, high = uniform.bootstrap_interval
-    shown = f"{100 * uniform.mean:+.1f} [{100 * low:+.1f}, {100 * high:+.1f}]"
+    uniform, interval = _sgda_minus_uniform(results_dir)
+    shown = f"{100 * uniform.mean:+.1f} {interval}"
     (row,) = [line for line in text.splitlines() if line.startswith("| autopilot-straight | 3 | overall |")]
     assert shown in row
     # The toy runs have no Ind. Props or Single-Spec, and no reference of their problem.
