@@ -39,6 +39,10 @@ def _share(counts: np.ndarray | None, cells: Sequence[int]) -> float | None:
     return float(counts[list(cells)].sum() / counts.sum())
 
 
+def _cells(n: int) -> str:
+    return f"{n} cell{'' if n == 1 else 's'}"
+
+
 def _pct(value: float | None) -> str:
     return "-" if value is None else f"{100 * value:.1f}%"
 
@@ -71,7 +75,7 @@ def mechanism_lines(results: Results, rows: Sequence[str]) -> list[str]:
         "## Where the data came from",
         "",
         "All seeds and rounds. Cells grouped by how often the expert reaches them in the test set's "
-        f"{test.draws} prior draws: never ({len(never)} cells), rarely (the {len(rare)} rare cells) or "
+        f"{test.draws} prior draws: never ({_cells(len(never))}), rarely (the rare ones, {len(rare)}) or "
         f"commonly ({len(common)}). Aimed at: guided samples whose target was a cell of the group, with in "
         "brackets how many of them the learner's episode reached that cell. Pool: the learner's "
         "episodes in the pool that fell in a cell the expert rarely or never reaches. Selected: the "
