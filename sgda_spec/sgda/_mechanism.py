@@ -19,13 +19,15 @@ from ._statistics import PROPOSED
 from .config import INITIAL
 from .results import Results, RoundComposition
 
-__all__ = ["mechanism_lines"]
+__all__ = ["mechanism_lines", "summed"]
 
 UNIFORM = "uniform"
 """The baseline whose selected conditions are prior draws: what the expert does without selection."""
 
 
-def _total(rounds: Sequence[RoundComposition], field: str) -> np.ndarray | None:
+def summed(rounds: Sequence[RoundComposition], field: str) -> np.ndarray | None:
+    """The counts per cell of ``field`` summed over ``rounds``; None if a round has none (a method
+    without a pool, or that aims at no cell)."""
     counts = [getattr(r, field) for r in rounds]
     if not counts or any(c is None for c in counts):
         return None
@@ -67,7 +69,7 @@ def mechanism_lines(results: Results, rows: Sequence[str]) -> list[str]:
     found: dict[str, tuple[np.ndarray | None, ...]] = {}
     for method in (m for m in rows if m != INITIAL and m in results.compositions):
         rounds = [r for seed in results.compositions[method].values() for r in seed if r.round is not None]
-        found[method] = tuple(_total(rounds, f) for f in ("aimed", "hits", "pool", "selected_expert"))
+        found[method] = tuple(summed(rounds, f) for f in ("aimed", "hits", "pool", "selected_expert"))
     if not found:
         return []
     lines = [
@@ -106,17 +108,15 @@ def _reading(
     top: int,
 ) -> list[str]:
     """One sentence on the proposed method against Uniform, when both ran and the proposed one aims."""
-    proposed = PROPOSED
-    if proposed not in found or UNIFORM not in found:
+    if PROPOSED not in found or UNIFORM not in found:
         return []
-    aimed, hits, _, selected = found[proposed]
+    aimed, hits, _, selected = found[PROPOSED]
     uniform = found[UNIFORM][3]
     if aimed is None or hits is None or aimed.sum() == 0:
         return []
     lost = never + rare
-    tries = int(aimed[lost].sum()) if lost else 0
-    reached = int(hits[lost].sum()) if lost else 0
-    label = results.methods[proposed].label
+    tries, reached = int(aimed[lost].sum()), int(hits[lost].sum())
+    label = results.methods[PROPOSED].label
     return [
         "",
         f"{label} aimed {_pct(tries / aimed.sum())} of its guided samples at cells the expert rarely or "

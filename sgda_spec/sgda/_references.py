@@ -19,10 +19,9 @@ from typing import Any
 
 from sgda_spec.cli import cell_notation
 
-from . import store
 from ._notation import row_order
 from .learner import BCConfig
-from .merge import MergeError
+from .merge import MergeError, read_checked_json
 from .results import Results
 
 __all__ = ["Reference", "find_references", "reference_lines"]
@@ -52,12 +51,7 @@ class Reference:
 
 
 def _read(path: Path) -> dict[str, Any]:
-    try:
-        data = store.read_json(path)
-    except store.DamagedFile as exc:
-        raise MergeError(f"{path}: {exc.reason}") from None
-    except (OSError, ValueError) as exc:
-        raise MergeError(f"{path}: cannot read: {exc}") from None
+    data = read_checked_json(path)
     if not isinstance(data, dict):
         raise MergeError(f"{path}: not a learnability record (a JSON object)")
     return data

@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 from sgda_spec.files import atomic_file
@@ -37,7 +38,16 @@ from .report import cell_key, label_of, provenance_lines, tables
 from .results import Results
 from .stats import Difference
 
-__all__ = ["PAPER_SETTINGS", "main", "render", "setting_results"]
+__all__ = [
+    "PAPER_SETTINGS",
+    "Committed",
+    "Setting",
+    "load",
+    "main",
+    "render",
+    "setting_results",
+    "with_summary",
+]
 
 RESULTS = Path("docs/results")
 OUT = Path("docs/results.md")
@@ -81,6 +91,41 @@ def setting_results(directory: Path, *, shown: str) -> Results:
     return merge([(f"{shown}/{directory.name}/{f.name}", load_results(f)) for f in files])
 
 
+@dataclass(frozen=True, kw_only=True)
+class Setting:
+    """One setting's committed results files (as the text names them), merged, and the upper
+    references found for it, with why the others of its problem are not shown."""
+
+    name: str
+    files: list[str]
+    results: Results
+    references: list[Reference]
+    skipped: list[str]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Committed:
+    """Everything the generated files are made of: the results directory's name in the text, and its
+    settings in order. Loaded once (merging a setting recomputes its bootstrap)."""
+
+    shown: str
+    settings: list[Setting]
+
+
+def load(root: Path) -> Committed:
+    """The committed results under ``root``; raises MergeError naming a damaged or malformed file."""
+    shown = shown_root(root)
+    loaded = []
+    for directory in settings(root):
+        results = setting_results(directory, shown=shown)
+        references, skipped = find_references(root / LEARNABILITY, results, shown=f"{shown}/{LEARNABILITY}")
+        files = [f"{shown}/{directory.name}/{f.name}" for f in sorted(directory.glob("*.json"))]
+        loaded.append(
+            Setting(name=directory.name, files=files, results=results, references=references, skipped=skipped)
+        )
+    return Committed(shown=shown, settings=loaded)
+
+
 def _sentence(results: Results, other: str, metrics: dict[str, Difference]) -> str:
     """E.g. "SGDA does not beat Uniform: +1.2 points [-0.5, +3.0] overall (...); on the rare cells
     SGDA beats it: +12.0 points [+3.0, +20.1]"."""
@@ -107,7 +152,8 @@ def _bumped(lines: Sequence[str]) -> list[str]:
     return ["#" + line if line.startswith("## ") else line for line in lines]
 
 
-def _section(name: str, files: list[str], results: Results, *, root: Path, shown: str) -> list[str]:
+def _section(setting: Setting) -> list[str]:
+    name, files, results = setting.name, setting.files, setting.results
     seeds = ", ".join(str(s) for s in results.config.seeds)
     lines = [
         f"## {name} ({len(results.config.seeds)} seeds: {seeds})",
@@ -122,11 +168,10 @@ def _section(name: str, files: list[str], results: Results, *, root: Path, shown
     lines += [f"- {_sentence(results, other, comparisons[other])}" for other in others]
     if not others:
         lines.append("- No SGDA row in these results: nothing to compare.")
-    references = find_references(root / LEARNABILITY, results, shown=f"{shown}/{LEARNABILITY}")
     return [
         *lines,
         *_bumped(tables(results)),
-        *_bumped(reference_lines(results, *references)),
+        *_bumped(reference_lines(results, setting.references, setting.skipped)),
         *_bumped(provenance_lines(results)),
         "",
     ]
@@ -145,13 +190,12 @@ def _reference_cell(top: Reference | None, cells: Sequence[int] | None) -> str:
         return "-"
     if cells is None:
         return f"{100 * top.overall:.1f}% (BC, {top.variant}, {top.episodes} episodes)"
-    rates = [top.per_cell[c] for c in cells if top.per_cell[c] is not None]
-    return f"{100 * sum(r for r in rates if r is not None) / len(rates):.1f}%" if rates else "-"
+    rates = [rate for c in cells if (rate := top.per_cell[c]) is not None]
+    return f"{100 * sum(rates) / len(rates):.1f}%" if rates else "-"
 
 
-def summary_table(root: Path) -> list[str]:
+def summary_table(committed: Committed) -> list[str]:
     """The README's table: a row per setting and metric (overall, rare cells)."""
-    shown = shown_root(root)
     others = [m for m in PAPER_METHODS if m != PROPOSED] + [INITIAL]
     lines = [
         SUMMARY_START,
@@ -163,8 +207,7 @@ def summary_table(root: Path) -> list[str]:
         "test set. Details, per cell and per variant: [docs/results.md](docs/results.md).",
         "",
     ]
-    directories = settings(root)
-    if not directories:
+    if not committed.settings:
         return [*lines, "No results are committed yet.", "", SUMMARY_END]
     lines += [
         "| Setting | Seeds | Metric | SGDA | "
@@ -172,19 +215,16 @@ def summary_table(root: Path) -> list[str]:
         + " | Reference |",
         "|---|---|---|---|" + "---|" * len(others) + "---|",
     ]
-    for directory in directories:
-        results = setting_results(directory, shown=shown)
-        found, _ = find_references(root / LEARNABILITY, results, shown=f"{shown}/{LEARNABILITY}")
+    for setting in committed.settings:
+        results = setting.results
         comparisons = results.statistics.comparisons if results.statistics else {}
         own = results.methods.get(PROPOSED)
+        top = max(setting.references, key=lambda r: r.overall, default=None)
         for metric, attribute in (("overall", "outcome_matching"), ("rare cells", "rare_macro")):
             mean = getattr(own.summary, attribute).mean if own else None
-            top = max(found, key=lambda r: r.overall, default=None)
             reference = _reference_cell(top, results.test_set.rare_cells if metric == "rare cells" else None)
             cells = [_difference_cell(comparisons.get(m, {}).get(attribute)) for m in others]
-            first_cells = (
-                [directory.name, str(len(results.config.seeds))] if metric == "overall" else ["", ""]
-            )
+            first_cells = [setting.name, str(len(results.config.seeds))] if metric == "overall" else ["", ""]
             lines.append(
                 f"| {' | '.join(first_cells)} | {metric} | {'-' if mean is None else f'{100 * mean:.1f}%'} | "
                 f"{' | '.join(cells)} | {reference} |"
@@ -196,14 +236,12 @@ def summary_table(root: Path) -> list[str]:
     return [*lines, "", *links, "", SUMMARY_END]
 
 
-def figures(root: Path) -> dict[str, bytes]:
+def figures(committed: Committed) -> dict[str, bytes]:
     """The forest plots, by file name: SGDA minus each of the paper's baselines per setting."""
-    shown = shown_root(root)
     others = [m for m in PAPER_METHODS if m != PROPOSED] + [INITIAL]
-    found = []
-    for directory in settings(root):
-        statistics = setting_results(directory, shown=shown).statistics
-        found.append((directory.name, statistics.comparisons if statistics else {}))
+    found = [
+        (s.name, s.results.statistics.comparisons if s.results.statistics else {}) for s in committed.settings
+    ]
     labels = {m: label_of(m) for m in others}
     return {
         f"results-{metric}.png": plots.differences(
@@ -218,20 +256,18 @@ def figures(root: Path) -> dict[str, bytes]:
     }
 
 
-def with_summary(readme: str, root: Path) -> str:
+def with_summary(readme: str, committed: Committed) -> str:
     """``readme`` with the text between the summary markers replaced by :func:`summary_table`."""
     start, end = readme.find(SUMMARY_START), readme.find(SUMMARY_END)
     if start < 0 or end < start:
         raise MergeError(f"the README has no summary markers ({SUMMARY_START} ... {SUMMARY_END})")
-    return readme[:start] + "\n".join(summary_table(root)) + readme[end + len(SUMMARY_END) :]
+    return readme[:start] + "\n".join(summary_table(committed)) + readme[end + len(SUMMARY_END) :]
 
 
-def render(root: Path) -> str:
-    """docs/results.md for the results directory ``root``."""
-    shown = shown_root(root)
-    names = [d.name for d in settings(root)]
-    files = {n: [f"{shown}/{n}/{f.name}" for f in sorted((root / n).glob("*.json"))] for n in names}
-    sections = [setting_results(root / name, shown=shown) for name in names]
+def render(committed: Committed) -> str:
+    """docs/results.md for the committed results."""
+    shown = committed.shown
+    names = [s.name for s in committed.settings]
     lines = [
         "# Results",
         "",
@@ -247,8 +283,8 @@ def render(root: Path) -> str:
         'below; otherwise "does not beat". Differences are in points of outcome matching.',
         "",
     ]
-    if sections:
-        lines += [f"Cells: {cell_key(sections[0].properties)}.", ""]
+    if committed.settings:
+        lines += [f"Cells: {cell_key(committed.settings[0].results.properties)}.", ""]
         lines += [
             f"![SGDA minus each baseline, {t}](images/results-{m}.png)" for m, t in FIGURE_METRICS.items()
         ]
@@ -263,8 +299,8 @@ def render(root: Path) -> str:
             "from before it was generated.",
             "",
         ]
-    for name, results in zip(names, sections, strict=True):
-        lines += _section(name, files[name], results, root=root, shown=shown)
+    for setting in committed.settings:
+        lines += _section(setting)
     return "\n".join(lines).rstrip("\n") + "\n"
 
 
@@ -286,10 +322,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     try:
-        texts = {
-            args.out: render(args.results),
-            args.readme: with_summary(args.readme.read_text(), args.results),
-        }
+        committed = load(args.results)
+        texts = {args.out: render(committed), args.readme: with_summary(args.readme.read_text(), committed)}
     except (MergeError, OSError) as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -303,10 +337,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     for path, text in texts.items():
         path.write_text(text)
     args.figures.mkdir(parents=True, exist_ok=True)
-    for name, png in figures(args.results).items():
+    for name, png in figures(committed).items():
         with atomic_file(args.figures / name) as handle:
             handle.write(png)
-    print(f"wrote {args.out} and the summary in {args.readme} ({len(settings(args.results))} settings)")
+    print(f"wrote {args.out} and the summary in {args.readme} ({len(committed.settings)} settings)")
     return 0
 
 

@@ -30,7 +30,7 @@ from .report import _comparisons
 from .results import EpisodeOutcomes, MethodResults, Results, RoundComposition, SeedResult
 from .runner import FINGERPRINT_SUFFIX
 
-__all__ = ["MergeError", "load", "merge"]
+__all__ = ["MergeError", "load", "merge", "read_checked_json"]
 
 
 class MergeError(ConfigError):
@@ -45,19 +45,25 @@ def results_file(path: Path) -> Path:
     return path
 
 
+def read_checked_json(file: Path, *, missing_hint: str = "") -> Any:
+    """The JSON in ``file``, checked against its SHA-256; raises MergeError naming the file (damaged,
+    missing, unreadable or not JSON)."""
+    try:
+        return store.read_json(file)
+    except store.DamagedFile as exc:
+        raise MergeError(f"{file}: {exc.reason}") from None
+    except FileNotFoundError:
+        raise MergeError(f"{file}: no such file{missing_hint}") from None
+    except (OSError, ValueError) as exc:
+        raise MergeError(f"{file}: cannot read: {exc}") from None
+
+
 def load(path: Path) -> Results:
     """The results in ``path`` (a results.json or a run directory), checked against their SHA-256;
     raises MergeError naming the file."""
     file = results_file(path)
-    try:
-        data = store.read_json(file)
-    except store.DamagedFile as exc:
-        raise MergeError(f"{file}: {exc.reason}") from None
-    except FileNotFoundError:
-        hint = " (run `sgda-spec experiment ... --report-only` to write it)" if path.is_dir() else ""
-        raise MergeError(f"{file}: no such file{hint}") from None
-    except (OSError, ValueError) as exc:
-        raise MergeError(f"{file}: cannot read: {exc}") from None
+    hint = " (run `sgda-spec experiment ... --report-only` to write it)" if path.is_dir() else ""
+    data = read_checked_json(file, missing_hint=hint)
     try:
         return Results.from_json(data)
     except ConfigError as exc:
@@ -113,8 +119,10 @@ def _check_same_experiment(named: Sequence[tuple[str, Results]], *, allow_code_c
     first_name, first = named[0]
     if allow_code_change and not all(r.episodes is not None for _, r in named):
         name = next(name for name, r in named if r.episodes is None)
-        raise MergeError(f"{name}: --allow-code-change needs every input's test episodes (results written "
-                         "before they were recorded: rebuild it with --report-only)")
+        raise MergeError(
+            f"{name}: --allow-code-change needs every input's test episodes (results written "
+            "before they were recorded: rebuild it with --report-only)"
+        )
     reference = _identity(first, code=not allow_code_change)
     for name, results in named[1:]:
         found = _identity(results, code=not allow_code_change)
@@ -249,8 +257,10 @@ def _compositions(named: Sequence[tuple[str, Results]]) -> dict[str, dict[str, l
             gathered = out.setdefault(learner, {})
             for seed, rounds in per_seed.items():
                 if gathered.setdefault(seed, rounds) != rounds:
-                    raise MergeError(f"{name}: the training composition of {learner}, seed {seed}, differs "
-                                     "from another input's (a different run of the same seed?)")
+                    raise MergeError(
+                        f"{name}: the training composition of {learner}, seed {seed}, differs "
+                        "from another input's (a different run of the same seed?)"
+                    )
     return {learner: dict(sorted(out[learner].items(), key=lambda item: int(item[0]))) for learner in out}
 
 

@@ -20,7 +20,7 @@ import numpy as np
 from sgda_spec.cli import cell_notation
 
 from . import plots, store
-from ._mechanism import mechanism_lines
+from ._mechanism import mechanism_lines, summed
 from ._notation import cell_key, row_order
 from ._statistics import PROPOSED, cell_error_lines, comparison_lines, statistics
 from .config import INITIAL, ExperimentConfig, JSONValue, Problem
@@ -452,14 +452,12 @@ def _round_cells(rounds: Sequence[RoundComposition], order: list[int]) -> list[t
     the selected demonstrations' expert cells and, for a method that aims at cells, reached/aimed."""
     out = []
     for what, field in (("pool (learner)", "pool"), ("selected (expert)", "selected_expert")):
-        counts = [getattr(x, field) for x in rounds]
-        if counts and None not in counts:
-            total = np.sum(counts, axis=0)
+        total = summed(rounds, field)
+        if total is not None:
             share = total / max(1, total.sum())
             out.append((what, " | ".join(f"{100 * share[c]:.0f}%" for c in order)))
-    pairs = [(x.hits, x.aimed) for x in rounds]
-    if pairs and all(h is not None and a is not None for h, a in pairs):
-        hits, aimed = np.sum(np.array(pairs, dtype=np.int64), axis=0)
+    hits, aimed = summed(rounds, "hits"), summed(rounds, "aimed")
+    if hits is not None and aimed is not None:
         out.append(("aimed at: reached/tries", " | ".join(f"{hits[c]}/{aimed[c]}" for c in order)))
     return out
 

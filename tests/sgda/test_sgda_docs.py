@@ -229,6 +229,7 @@ def test_the_committed_docs_results_md_is_what_the_committed_results_give() -> N
     checkout = Path(__file__).resolve().parents[2]
     if not docs.settings(checkout / "docs" / "results"):
         pytest.skip("no results committed under docs/results/<setting>/ yet")
-    assert docs.render(checkout / "docs" / "results") == (checkout / "docs" / "results.md").read_text()
+    committed = docs.load(checkout / "docs" / "results")
+    assert docs.render(committed) == (checkout / "docs" / "results.md").read_text()
     readme = (checkout / "README.md").read_text()
-    assert docs.with_summary(readme, checkout / "docs" / "results") == readme
+    assert docs.with_summary(readme, committed) == readme
