@@ -105,6 +105,18 @@ def test_bad_options_exit_2_with_one_line(argv: list[str], capsys: pytest.Captur
     assert "error:" in capsys.readouterr().err.strip().splitlines()[-1]
 
 
+def test_a_results_file_without_its_checksum_is_one_line_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    committed = Path(__file__).resolve().parents[2] / "docs" / "results" / "learnability"
+    (tmp_path / "record.json").write_bytes((committed / "autopilot-left-faithful-n2000-s0.json").read_bytes())
+    report = tmp_path / "learnability.md"
+    assert main(["report", "--out", str(tmp_path), "--report", str(report)]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.endswith("record.json: damaged: no checksum was written with it (or it was lost)")
+    assert not report.exists()
+
+
 def test_every_probe_input_has_a_row_per_step() -> None:
     (episode,) = _core.probe_episodes("autopilot-straight", episodes=1, seed=2, noise=0.1)
     dims = {name: _core.probe_inputs(episode, name).shape for name in _core.PROBE_INPUTS}
