@@ -203,10 +203,20 @@ def differences(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = [(name, other, found[other]) for name, found in settings for other in labels if other in found]
-    fig, ax = plt.subplots(figsize=(7.5, 0.32 * len(rows) + 2.0))
-    for i, (_, other, d) in enumerate(rows):
-        y = len(rows) - 1 - i
+    # Each setting is a heading row (its name in bold) above one row per baseline, so tick labels stay
+    # short and the plot keeps its width however long the settings' names are.
+    ticks: list[str] = []
+    headings: list[int] = []
+    rows: list[tuple[int, str, Difference]] = []
+    for name, found in settings:
+        headings.append(len(ticks))
+        ticks.append(name)
+        for other in (o for o in labels if o in found):
+            rows.append((len(ticks), other, found[other]))
+            ticks.append(labels[other])
+    fig, ax = plt.subplots(figsize=(7.5, 0.3 * len(ticks) + 2.0))
+    for i, (row, other, d) in enumerate(rows):
+        y = len(ticks) - 1 - row
         colour = f"C{list(labels).index(other)}"
         if d.t_interval is not None:
             ax.plot([100 * b for b in d.t_interval], [y, y], color=colour, linewidth=1, alpha=0.6,
@@ -219,15 +229,16 @@ def differences(
                 [100 * d.mean], [y], color="k", s=18, zorder=3, label="mean over seeds" if i == 0 else None
             )
     ax.axvline(0, color="#555555", linewidth=1)
-    for i in range(1, len(rows)):
-        if rows[i][0] != rows[i - 1][0]:  # a line between settings
-            ax.axhline(len(rows) - i - 0.5, color="#999999", linestyle="--", linewidth=0.8)
-    ticks = [f"{name}: {labels[other]}" for name, other, _ in rows]
-    ax.set_yticks(range(len(rows))[::-1], ticks, fontsize=8)
+    for row in headings[1:]:  # a line between settings
+        ax.axhline(len(ticks) - row - 0.5, color="#999999", linestyle="--", linewidth=0.8)
+    ax.set_yticks(range(len(ticks))[::-1], ticks, fontsize=8)
+    ax.set_ylim(-0.8, len(ticks) - 0.2)
+    for row in headings:
+        ax.get_yticklabels()[row].set_fontweight("bold")
     ax.set_xlabel(f"SGDA minus the baseline, {metric}, points (right of 0: SGDA better)")
     ax.set_title(f"SGDA against each baseline, paired by seed: {metric}", fontsize=10, pad=20)
     ax.grid(axis="x", alpha=0.3)
-    ax.set_ylabel("setting: baseline")
+    ax.set_ylabel("setting (bold), then SGDA against each baseline")
     ax.legend(fontsize=7, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3, frameon=False)
     fig.tight_layout()
     return _png(fig)
