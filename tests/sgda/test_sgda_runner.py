@@ -54,11 +54,22 @@ def assert_same_run(a: Path, b: Path) -> None:
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
 
 
+def _ctrl_c_as_in_a_terminal() -> None:
+    # A shell starts background commands with SIGINT ignored, and Python then keeps ignoring it (as
+    # the run should: that is how the shell keeps Ctrl-C away from them). Under such a test runner the
+    # run would never see the SIGINT the test sends; give it the disposition a terminal gives.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start_and_wait_for_workers(run_dir: Path, log: Path, *, rounds: int = 1) -> subprocess.Popen[bytes]:
     """Starts a 2-worker run and returns once its first step is on disk, while its workers run."""
     with log.open("wb") as out:
         process = subprocess.Popen(
-            command(run_dir, workers=2, rounds=rounds), stdout=out, stderr=out, start_new_session=True
+            command(run_dir, workers=2, rounds=rounds),
+            stdout=out,
+            stderr=out,
+            start_new_session=True,
+            preexec_fn=_ctrl_c_as_in_a_terminal,
         )
     deadline = time.monotonic() + 120
     while not (run_dir / "seed0" / "initial" / "SUMS").exists():
