@@ -45,7 +45,6 @@ __all__ = [
     "load",
     "main",
     "render",
-    "setting_results",
     "with_summary",
 ]
 
@@ -85,12 +84,6 @@ def shown_root(root: Path) -> str:
     return "/".join(part for part in (root.resolve().parent.name, root.resolve().name) if part)
 
 
-def setting_results(directory: Path, *, shown: str) -> Results:
-    """The merged results of a setting's files, named ``shown/<setting>/<file>``."""
-    files = sorted(directory.glob("*.json"))
-    return merge([(f"{shown}/{directory.name}/{f.name}", load_results(f)) for f in files])
-
-
 @dataclass(frozen=True, kw_only=True)
 class Setting:
     """One setting's committed results files (as the text names them), merged, and the upper
@@ -117,9 +110,10 @@ def load(root: Path) -> Committed:
     shown = shown_root(root)
     loaded = []
     for directory in settings(root):
-        results = setting_results(directory, shown=shown)
+        paths = sorted(directory.glob("*.json"))
+        files = [f"{shown}/{directory.name}/{f.name}" for f in paths]  # as the text names them
+        results = merge([(name, load_results(path)) for name, path in zip(files, paths, strict=True)])
         references, skipped = find_references(root / LEARNABILITY, results, shown=f"{shown}/{LEARNABILITY}")
-        files = [f"{shown}/{directory.name}/{f.name}" for f in sorted(directory.glob("*.json"))]
         loaded.append(
             Setting(name=directory.name, files=files, results=results, references=references, skipped=skipped)
         )
