@@ -359,18 +359,23 @@ def _overall(results: Results, rows: list[str]) -> list[str]:
         "cell counts the same); averaged over the rare cells (under "
         f"{100 * RARE:.0f}% of the expert's prior outcomes: "
         f"{', '.join(cell_notation(cells[c].holds) for c in rare) or 'none'}). DTW distance between the "
-        f"expert's and the learner's paths ({results.path_unit}, lower is better), L1 loss on the expert's "
-        "test state-action pairs (lower is better).",
+        f"expert's and the learner's paths ({results.path_unit}, lower is better), its mean and its median "
+        "over the test episodes, each averaged over seeds (the mean is carried by the few episodes whose "
+        "paths part, the median by the typical one), L1 loss on the expert's test state-action pairs (lower "
+        "is better).",
         "",
-        "| Method | Outcome matching | Cell-averaged | Rare cells | DTW distance | L1 test loss "
+        "| Method | Outcome matching | Cell-averaged | Rare cells | DTW mean | DTW median | L1 test loss "
         "| Expert episodes |",
-        "|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|",
     ]
     summaries = [table[m].summary for m in rows]
+    # The median is not in the summary (results files written before it was reported stay readable).
+    dtw_medians = [_stats([s.dtw_median for s in table[m].seeds.values()]) for m in rows]
     best_match = _best([s.outcome_matching.mean for s in summaries], high=True)
     best_macro = _best([s.cell_macro.mean for s in summaries], high=True)
     best_rare = _best([s.rare_macro.mean for s in summaries], high=True)
     best_dtw = _best([s.dtw_mean.mean for s in summaries], high=False)
+    best_median = _best([s.mean for s in dtw_medians], high=False)
     best_l1 = _best([s.l1.mean for s in summaries], high=False)
     for i, m in enumerate(rows):
         summary = table[m].summary
@@ -385,6 +390,7 @@ def _overall(results: Results, rows: list[str]) -> list[str]:
             mark(_pct(summary.cell_macro), best_macro),
             mark(_pct(summary.rare_macro), best_rare),
             mark(_num(summary.dtw_mean, 1), best_dtw),
+            mark(_num(dtw_medians[i], 2), best_median),
             mark(_num(summary.l1, 3), best_l1),
             ", ".join(str(q) for q in queries),
         ]

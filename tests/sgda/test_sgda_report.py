@@ -20,16 +20,17 @@ def stats(mean: float | None, std: float = 0.0, n: int = 2) -> dict[str, Any]:
     return {"mean": mean, "std": std, "min": mean, "max": mean, "n": n if mean is not None else 0}
 
 
-def seed(overall: float, per_cell: list[float | None]) -> dict[str, Any]:
-    dtw = 10 * overall
-    return {"outcome_matching": overall, "per_cell": per_cell, "dtw_mean": dtw, "dtw_median": dtw,
+def seed(overall: float, per_cell: list[float | None], *, index: int) -> dict[str, Any]:
+    # The median falls as the mean rises, and differs between seeds: the table must take it from the seeds.
+    median = 2 * (1 - overall) + index / 10
+    return {"outcome_matching": overall, "per_cell": per_cell, "dtw_mean": 10 * overall, "dtw_median": median,
             "l1": overall / 10, "cell_macro": overall, "rare_macro": per_cell[0]}  # fmt: skip
 
 
 def method(label: str, overall: float, per_cell: list[float | None]) -> dict[str, Any]:
     return {
         "label": label,
-        "seeds": {"0": seed(overall, per_cell), "1": seed(overall, per_cell)},
+        "seeds": {"0": seed(overall, per_cell, index=0), "1": seed(overall, per_cell, index=1)},
         "summary": {
             "outcome_matching": stats(overall, 0.02),
             "cell_macro": stats(overall),
@@ -96,11 +97,14 @@ def test_per_cell_table_in_the_papers_layout() -> None:
 
 def test_overall_table_marks_the_best_row_the_initial_learner_included() -> None:
     text = markdown(results())
-    assert "| SGDA | **80% ± 2** | **80% ± 0** | **50% ± 0** | 8.0 ± 0.0 | 0.080 ± 0.000 | 400 |" in text
-    assert "| Uniform | 70% ± 2 | 70% ± 0 | 10% ± 0 | 7.0 ± 0.0 | 0.070 ± 0.000 | 400 |" in text
     assert (
-        "| Initial (no aggregation) | 60% ± 2 | 60% ± 0 | 0% ± 0 | **6.0 ± 0.0** | **0.060 ± 0.000** |"
-        in text
+        "| SGDA | **80% ± 2** | **80% ± 0** | **50% ± 0** | 8.0 ± 0.0 | **0.45 ± 0.07** | 0.080 ± 0.000 "
+        "| 400 |" in text
+    )
+    assert "| Uniform | 70% ± 2 | 70% ± 0 | 10% ± 0 | 7.0 ± 0.0 | 0.65 ± 0.07 | 0.070 ± 0.000 | 400 |" in text
+    assert (
+        "| Initial (no aggregation) | 60% ± 2 | 60% ± 0 | 0% ± 0 | **6.0 ± 0.0** | 0.85 ± 0.07 "
+        "| **0.060 ± 0.000** |" in text
     )
     assert "Cells the expert never reached in 1000 draws: 1∧¬2." in text
     # Every seed alike here: the t interval has no width; no per-episode outcomes, so no bootstrap.
