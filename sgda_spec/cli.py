@@ -291,15 +291,16 @@ def _report(spec: Spec, paths: Sequence[str], evaluation: Evaluation | None, cov
             *, floor: int | None) -> dict[str, Any]:
     """Everything ``check`` prints, as the JSON document ``--json`` writes."""
     size = spec.partition.size
+    n = len(spec.properties)
     holds = None if evaluation is None else evaluation.satisfied.sum(axis=0)
     cells: list[dict[str, Any]]
     if coverage is None:
         listed = "all" if size <= MAX_LISTED_CELLS else "none"
-        cells = [_cell_entry(spec.partition[i], None) for i in range(size)] if listed == "all" else []
+        cells = [_cell_entry(spec.partition[i], None, n) for i in range(size)] if listed == "all" else []
     else:
         listed = "all" if size <= MAX_LISTED_CELLS else "nonempty"
         rows: Iterable[CellCount] = coverage if listed == "all" else coverage.nonempty()
-        cells = [_cell_entry(row.cell, row) for row in rows]
+        cells = [_cell_entry(row.cell, row, n) for row in rows]
     report: dict[str, Any] = {
         "spec": spec.source,
         "params": dict(spec.params),
@@ -321,8 +322,9 @@ def _report(spec: Spec, paths: Sequence[str], evaluation: Evaluation | None, cov
     return report
 
 
-def _cell_entry(cell: Cell, row: CellCount | None) -> dict[str, Any]:
-    entry: dict[str, Any] = {"index": cell.index, "label": cell.label, "weight": cell.weight,
+def _cell_entry(cell: Cell, row: CellCount | None, n: int) -> dict[str, Any]:
+    entry: dict[str, Any] = {"index": cell.index, "label": cell.label,
+                             "notation": cell_notation(_holds(cell.index, n)), "weight": cell.weight,
                              "formula": cell.formula}
     if row is not None:
         entry.update(count=row.count, fraction=row.fraction, target=row.target, status=_status(row),
@@ -363,19 +365,17 @@ def _print_text(report: Mapping[str, Any], out: TextIO) -> None:
     out.write("\ncells (bit i of the index is set iff property i holds; in the notation of SGDA reports "
               "property i is i+1)\n")
     coverage = report["coverage"]
-    n = len(properties)
     if coverage is None:
         if report["cells_listed"] == "none":
             out.write(f"  {size} cells: too many to list (more than {MAX_LISTED_CELLS})\n")
         else:
             _table(out, ["cell", "weight", "label", "notation"],
-                   [[str(c["index"]), _number(c["weight"]), c["label"], cell_notation(_holds(c["index"], n))]
+                   [[str(c["index"]), _number(c["weight"]), c["label"], c["notation"]]
                     for c in report["cells"]])
         return
     _table(out, ["cell", "count", "fraction", "weight", "target", "status", "label", "notation"],
            [[str(c["index"]), str(c["count"]), f"{c['fraction']:.3f}", _number(c["weight"]),
-             f"{c['target']:.1f}", c["status"], c["label"], cell_notation(_holds(c["index"], n))]
-            for c in report["cells"]])
+             f"{c['target']:.1f}", c["status"], c["label"], c["notation"]] for c in report["cells"]])
     if report["cells_listed"] == "nonempty":
         out.write(f"  ({coverage['empty']} empty cells not listed)\n")
     periods = ", ".join(_number(p) for p in traces["periods"])

@@ -187,7 +187,7 @@ def test_json(capsys: pytest.CaptureFixture[str], episodes: Path) -> None:
     assert report["partition_size"] == 8 and report["cells_listed"] == "all"
     assert [c["count"] for c in report["cells"]] == [0, 1, 0, 0, 1, 0, 0, 2]
     assert report["cells"][7] == {
-        "index": 7, "label": "avoid_collisions ∧ do_not_halt ∧ do_not_abruptly_brake",
+        "index": 7, "label": "avoid_collisions ∧ do_not_halt ∧ do_not_abruptly_brake", "notation": "1∧2∧3",
         "weight": pytest.approx(0.03),
         "formula": "(always (gap > 0)) and (always (speed > 0.05)) and (always not (brake >= 0.4))",
         "count": 2, "fraction": 0.5, "target": 1.0, "status": "ok", "empty": False, "under": False,
@@ -198,7 +198,8 @@ def test_json(capsys: pytest.CaptureFixture[str], episodes: Path) -> None:
     status, out, _ = run(capsys, "check", SPEC, "--json")
     report = json.loads(out)
     assert status == 0 and report["traces"] is None and report["coverage"] is None
-    assert set(report["cells"][0]) == {"index", "label", "weight", "formula"}
+    assert set(report["cells"][0]) == {"index", "label", "notation", "weight", "formula"}
+    assert [c["notation"] for c in report["cells"]][:2] == ["¬1∧¬2∧¬3", "1∧¬2∧¬3"]
 
 
 def test_large_partitions_list_only_cells_with_traces(capsys: pytest.CaptureFixture[str],
