@@ -40,7 +40,14 @@ from .errors import SpecError
 from .parser import DEFAULT_TIME_UNIT, TIME_UNITS
 from .partition import Cell, CellCount, Coverage
 from .spec import Evaluation, Spec, load_spec
-from .traces import DEFAULT_EPISODE_COLUMN, DEFAULT_MAX_BYTES, MAX_BYTES_LIMIT, parse_assignment, read_traces
+from .traces import (
+    DEFAULT_EPISODE_COLUMN,
+    DEFAULT_MAX_BYTES,
+    MAX_BYTES_LIMIT,
+    checked_period,
+    parse_assignment,
+    read_traces,
+)
 
 EXIT_OK = 0
 EXIT_SHORT = 1
@@ -176,6 +183,10 @@ def _parser(plugins: Mapping[str, importlib.metadata.EntryPoint]) -> argparse.Ar
                          type=_signal_source,
                          help="a signal held in an array column or a nested key: observations:6 is "
                               "column 6 of observations, infos:gap the gap entry of infos (repeatable)")
+    reading.add_argument("--period", metavar="P", type=_period, default=None,
+                         help="the sampling period of traces without a time column, in the time unit "
+                              "(--time-unit; default: one time unit per sample); traces with a time "
+                              "column keep theirs")
     reading.add_argument("--episode-column", metavar="NAME", default=DEFAULT_EPISODE_COLUMN,
                          help="the column that splits a table's rows into episodes (default: %(default)s)")
     reading.add_argument("--no-recursive", dest="recursive", action="store_false",
@@ -260,6 +271,17 @@ def _size(text: str) -> int:
     return int(number)
 
 
+def _period(text: str) -> float:
+    try:
+        number = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number such as 0.05, got {text!r}") from None
+    try:
+        return checked_period(number)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 # --------------------------------------------------------------------------------------------------
 # check
 
@@ -273,7 +295,7 @@ def _check(args: argparse.Namespace) -> int:
     if args.traces:
         traces = read_traces(args.traces, signals=spec.required_signals, mapping=dict(args.sources),
                              episode_column=args.episode_column, recursive=args.recursive,
-                             max_bytes=args.max_file_size)
+                             max_bytes=args.max_file_size, period=args.period)
         evaluation = spec.evaluate(traces)
         coverage = evaluation.coverage(min_per_cell=args.min_per_cell or 0)
     report = _report(spec, args.traces, evaluation, coverage, floor=args.min_per_cell)

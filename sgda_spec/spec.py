@@ -192,6 +192,9 @@ def _compiled(owner: Spec | Monitor, batch: Batch) -> Program:
         return owner.program(period=batch.period)
     except SpecValueError as exc:
         extra = f"{batch.names[0]} is sampled every {batch.period:g}"
+        if batch.period == 1.0:  # the period of traces without a time column, unless the reader gave one
+            extra += (" (traces without a time column count one time unit per sample: read them with "
+                      "read_traces(..., period=P), or check --period P)")
         raise SpecValueError(exc.message, span=exc.span, hint=f"{exc.hint}; {extra}" if exc.hint else extra,
                              location=exc.location) from None
 

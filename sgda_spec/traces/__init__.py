@@ -16,7 +16,7 @@ from ._checks import snap_period
 from ._layouts import Options, Reader
 from ._mapping import parse_assignment
 from ._normalise import collect, is_columns
-from ._read import DEFAULT_EPISODE_COLUMN, PLUGIN_GROUP, read_traces
+from ._read import DEFAULT_EPISODE_COLUMN, MAX_PERIOD, PLUGIN_GROUP, checked_period, read_traces
 from ._source import DEFAULT_MAX_BYTES, MAX_BYTES_LIMIT
 
 __all__ = [
@@ -24,6 +24,7 @@ __all__ = [
     "DEFAULT_MAX_BYTES",
     "LENGTHS",
     "MAX_BYTES_LIMIT",
+    "MAX_PERIOD",
     "PLUGIN_GROUP",
     "TIME",
     "TRACE_SUFFIXES",
@@ -32,6 +33,7 @@ __all__ = [
     "Options",
     "Reader",
     "TraceSet",
+    "checked_period",
     "collect",
     "is_columns",
     "parse_assignment",

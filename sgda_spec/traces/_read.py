@@ -12,11 +12,14 @@ from __future__ import annotations
 
 import functools
 import importlib.metadata
+import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from sgda_spec.errors import TraceError
 
@@ -33,6 +36,7 @@ from ._source import DEFAULT_MAX_BYTES, checked_limit
 
 PLUGIN_GROUP = "sgda_spec.readers"
 DEFAULT_EPISODE_COLUMN = "episode"
+MAX_PERIOD = 1e9  # a sample a few decades apart in seconds; beyond that a period is a mistake
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,7 +84,8 @@ def accepted(value: object) -> bool:
 
 def read_traces(sources: object, *, signals: Iterable[str] | None = None,
                 mapping: Mapping[str, str] | None = None, episode_column: str = DEFAULT_EPISODE_COLUMN,
-                recursive: bool = True, max_bytes: int = DEFAULT_MAX_BYTES) -> TraceSet:
+                recursive: bool = True, max_bytes: int = DEFAULT_MAX_BYTES,
+                period: float | None = None) -> TraceSet:
     """Reads traces from files, directories or objects, or a list of them.
 
     Files: CSV (a header row), NPZ (one trace, or a batch of ``(N, T)`` arrays with ``lengths``),
@@ -93,11 +98,18 @@ def read_traces(sources: object, *, signals: Iterable[str] | None = None,
     names signals held in array columns or nested keys: ``{"speed": "observations:6", "gap":
     "infos:gap"}`` (a key, then ``:``-separated indices into its sample axis or keys into a mapping).
     With ``signals`` only those columns (and ``time``) are read. No file larger than ``max_bytes``
-    (1 GiB by default, at most 64 GiB) is loaded, and only regular files are read."""
+    (1 GiB by default, at most 64 GiB) is loaded, and only regular files are read.
+
+    A trace's sampling period comes from its ``time`` column. A trace without one counts one time unit
+    per sample, unless ``period`` gives it its period (in the unit of the time column, a positive
+    finite number up to 1e9); traces with a time column keep theirs."""
+    if period is not None:
+        period = checked_period(period)
+    asked = None if signals is None else frozenset(signals)
     sources_of = parse_sources(mapping or {})
     wanted = None
-    if signals is not None:
-        wanted = (frozenset(signals) - set(sources_of)) | {TIME, LENGTHS, episode_column} | source_roots(
+    if asked is not None:
+        wanted = (asked - set(sources_of)) | {TIME, LENGTHS, episode_column} | source_roots(
             sources_of)
     options = Options(wanted=wanted, mapping=sources_of, episode_column=episode_column,
                       max_bytes=checked_limit(max_bytes))
@@ -106,9 +118,31 @@ def read_traces(sources: object, *, signals: Iterable[str] | None = None,
     for reader, source, name in _located(sources, recursive=recursive):
         for trace_name, raw in reader.read(source, name, options):
             for final_name, trace in traces_of(trace_name, raw, options):
-                traces.append(trace)
+                traces.append(trace if period is None else _timed(trace, period, asked))
                 names.append(final_name)
     return TraceSet(traces, names)
+
+
+def checked_period(period: float) -> float:
+    """``period`` if it can be the sampling period of a trace, else a ``ValueError`` saying why."""
+    value = float(period)
+    if not (math.isfinite(value) and 0 < value <= MAX_PERIOD):
+        raise ValueError(f"the sampling period must be a positive number up to {MAX_PERIOD:g}, "
+                         f"got {period!r}")
+    return value
+
+
+def _timed(trace: Mapping[str, Any], period: float, signals: frozenset[str] | None) -> Mapping[str, Any]:
+    """``trace`` with a time column of ``period`` steps if it has none, as long as its first signal
+    column (of those asked for, when ``signals`` names them: other columns, such as actions, may be
+    shorter). Columns of other lengths are then reported as ragged, the same as without ``period``."""
+    if TIME in trace:
+        return trace
+    columns = [v for k, v in trace.items() if signals is None or k in signals]
+    length = next((len(v) for v in columns if not isinstance(v, Mapping) and np.ndim(v) >= 1), None)
+    if length is None:
+        return trace
+    return {**trace, TIME: np.arange(length, dtype=np.float64) * period}
 
 
 def _located(sources: object, *, recursive: bool) -> list[tuple[Reader, Any, str]]:

@@ -240,6 +240,29 @@ def test_bad_inputs_exit_2_with_the_error_and_no_traceback(capsys: pytest.Captur
         assert "Traceback" not in err
 
 
+def test_period_gives_untimed_traces_the_period_their_bounds_need(capsys: pytest.CaptureFixture[str],
+                                                                    tmp_path: Path) -> None:
+    spec = tmp_path / "halts.spec"
+    spec.write_text("signal speed: float\nproperty halts_soon: eventually[0, 0.3] (speed < 0.05)\n")
+    untimed = tmp_path / "untimed.csv"  # halts at sample 5: 0.25 s at 20 Hz, within 0.3 s
+    untimed.write_text("speed\n" + "\n".join(["1"] * 5 + ["0"]) + "\n")
+    status, out, err = run(capsys, "check", str(spec), str(untimed))
+    assert (status, out) == (2, "") and "interval bound 0.3 is not a multiple of the sampling period 1" in err
+    assert err.rstrip().endswith(f"{untimed} is sampled every 1 (traces without a time column count one "
+                                 "time unit per sample: read them with read_traces(..., period=P), or check "
+                                 "--period P)")
+    status, out, _ = run(capsys, "check", str(spec), str(untimed), "--period", "0.05", "--json")
+    report = json.loads(out)
+    assert status == 0 and report["traces"]["periods"] == [0.05]
+    assert [p["satisfied"] for p in report["properties"]] == [1]
+    status, out, _ = run(capsys, "check", str(spec), str(untimed), "--period", "0.1", "--json")
+    assert [p["satisfied"] for p in json.loads(out)["properties"]] == [0]  # 0.5 s: too late
+    for bad, message in [("0", "the sampling period must be a positive number up to 1e+09, got 0.0"),
+                         ("x", "expected a number such as 0.05, got 'x'")]:
+        status, out, err = run(capsys, "check", str(spec), str(untimed), "--period", bad)
+        assert (status, out) == (2, "") and err.endswith(f"error: argument --period: {message}\n")
+
+
 def test_spec_errors_render_with_caret_and_hint(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     bad_spec = tmp_path / "demo.spec"
     bad_spec.write_text("signal speed: float\nproperty p: always (sped > 3)\n")

@@ -356,6 +356,38 @@ def test_csv_with_header_bools_quotes_and_ignored_columns(tmp_path: Path) -> Non
     assert batch.period == 0.1
 
 
+def test_period_times_only_the_traces_without_a_time_column(tmp_path: Path) -> None:
+    (tmp_path / "untimed.csv").write_text("x,y\n1,0\n2,0\n3,0\n4,0\n")
+    (tmp_path / "timed.csv").write_text("time,x,y\n0,1,0\n0.1,2,0\n0.2,3,0\n")
+    # Actions one sample shorter than the signals, as in many episode formats: not the time's length.
+    np.savez(tmp_path / "episode.npz", x=np.arange(5.0), y=np.zeros(5), action=np.zeros(4))
+    traces = read_traces(tmp_path, signals=["x", "y"], period=0.05)
+    untimed = traces[2]
+    assert [Path(n).name for n in traces.names] == ["episode.npz", "timed.csv", "untimed.csv"]
+    assert np.array_equal(untimed["time"], [0.0, 0.05, 0.1, 0.15000000000000002])
+    assert np.array_equal(traces[0]["time"], np.arange(5) * 0.05)
+    assert traces[1]["time"].tolist() == [0.0, 0.1, 0.2]
+    _, batches = collected(traces, signals=FLOATS)
+    assert sorted((b.period, sorted(b.rows.tolist())) for b in batches) == [(0.05, [0, 2]), (0.1, [1])]
+    _, (batch,) = collected(read_traces(tmp_path / "untimed.csv"), signals=FLOATS)
+    assert batch.period == 1.0  # without period: one time unit per sample, as before
+
+
+@settings(max_examples=60, deadline=None)
+@given(period=st.floats(1e-6, 1e6), length=st.integers(2, 300))
+def test_a_given_period_is_the_batch_period_up_to_snapping(period: float, length: int) -> None:
+    (trace,) = read_traces({"x": np.zeros(length), "y": np.zeros(length)}, period=period)
+    _, (batch,) = collected([trace], signals=FLOATS)
+    assert batch.period == snap_period(period)
+    assert abs(batch.period - period) <= 1e-4 * period
+
+
+@pytest.mark.parametrize("period", [0.0, -0.1, float("nan"), float("inf"), 2e9])
+def test_period_must_be_a_positive_finite_number(tmp_path: Path, period: float) -> None:
+    with pytest.raises(ValueError, match="the sampling period must be a positive number up to 1e\\+09"):
+        read_traces(tmp_path, period=period)
+
+
 def test_csv_with_windows_line_ends_and_trailing_comments(tmp_path: Path) -> None:
     path = tmp_path / "t.csv"
     path.write_bytes(b"\xef\xbb\xbfx,y\r\n1,2\r\n# a comment line\r\n3,4 # and a trailing one\r\n")
