@@ -91,15 +91,25 @@ def verdict(difference: Difference) -> str:
     t interval the test set's, the bootstrap at a few seeds part of the seeds' (it resamples the few
     seeds there are; about 85% coverage at 5 seeds when the seeds dominate, see the tests)."""
     bounds = [b for b in (difference.bootstrap_interval, difference.t_interval) if b is not None]
-    if bounds and all(b[0] > 0 for b in bounds):
+    if bounds and all(_zeroed(b[0]) > 0 for b in bounds):
         return "beats"
-    if bounds and all(b[1] < 0 for b in bounds):
+    if bounds and all(_zeroed(b[1]) < 0 for b in bounds):
         return "is beaten by"
     return "does not beat"
 
 
+# Rates over at most a few thousand test episodes differ by 0 or by far more than this: a difference
+# or bound closer to 0 is 0 carrying float noise (a bootstrap bound of -7e-18 where the resampled means
+# tie), which must neither decide a verdict nor print as "-0.0".
+_ZERO = 1e-12
+
+
+def _zeroed(value: float) -> float:
+    return 0.0 if abs(value) < _ZERO else value
+
+
 def points(value: float | None) -> str:
-    return "-" if value is None else f"{100 * value:+.1f}"
+    return "-" if value is None else f"{100 * _zeroed(value):+.1f}"
 
 
 def bounds_text(bounds: list[float] | None) -> str:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from sgda_spec.sgda import stats
-from sgda_spec.sgda._statistics import verdict
+from sgda_spec.sgda._statistics import bounds_text, points, verdict
 
 
 @pytest.mark.parametrize(("df", "known"), [(1, 12.706), (2, 4.303), (4, 2.776), (9, 2.262), (30, 2.042)])
@@ -108,3 +108,12 @@ def test_a_verdict_needs_every_interval_on_one_side() -> None:
     assert verdict(dataclasses.replace(found, bootstrap_interval=[-0.01, 0.3])) == "does not beat"
     assert verdict(stats.difference([0, 1, 2], [0.4, 0.3, 0.35], [0.5, 0.5, 0.5])) == "is beaten by"
     assert verdict(stats.difference([0], [0.9], [0.1])) == "does not beat"  # one seed: no interval
+
+
+def test_float_noise_at_zero_is_zero_for_the_verdict_and_the_text() -> None:
+    # As in the left turn's committed results: the resampled means tie at the bound, computed as -7e-18.
+    found = stats.difference([0, 1, 2], [0.6, 0.7, 0.65], [0.5, 0.5, 0.5])
+    noisy = dataclasses.replace(found, bootstrap_interval=[6.938893903907228e-18, 0.2])
+    assert verdict(noisy) == "does not beat"  # a bound at 0 is not above 0
+    assert bounds_text([-6.938893903907228e-18, 0.2]) == "[+0.0, +20.0]"
+    assert points(-0.0004) == "-0.0"  # a real difference keeps its sign
