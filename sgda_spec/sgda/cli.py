@@ -126,7 +126,9 @@ def parser(plugin: ProblemPlugin, name: str) -> argparse.ArgumentParser:
     )
     add("--list", action="store_true", help="list the registered problems, methods and samplers, and exit")
     known = ", ".join(f"{n} ({m.label})" for n, m in METHODS)
-    add("--methods", default=",".join(PAPER_METHODS), help=f"comma-separated methods to compare: {known}")
+    add("--methods", default=",".join(PAPER_METHODS),
+        help=f"comma-separated methods to compare: {known}; a later run with other methods adds them to "
+             "its run directory")  # fmt: skip
     add("--seeds", type=whole_number, nargs="+", default=[0], metavar="SEED",
         help="seeds (default: 0); a later run with other seeds adds them to its run directory")  # fmt: skip
     add("--quick", action="store_true", help="the problem's small sizes: a demo of the pipeline")
@@ -179,7 +181,7 @@ def from_arguments(args: argparse.Namespace, plugin: ProblemPlugin) -> tuple[Pro
         return problem, config, Path(args.run_dir)
     from .runner import run_identity
 
-    # Without the seeds: a run with more seeds extends the directory of one with fewer.
+    # Without the seeds and methods: a run with more of them extends the directory of one with fewer.
     identity = json.dumps(run_identity(problem, config), sort_keys=True)
     digest = hashlib.sha256(identity.encode()).hexdigest()[:8]
     return problem, config, Path("runs") / f"{plugin.run_name(args)}{'-quick' if args.quick else ''}-{digest}"

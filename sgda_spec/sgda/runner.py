@@ -56,22 +56,41 @@ def manifest(problem: Problem, config: ExperimentConfig) -> dict[str, JSONValue]
     }
 
 
+_EXTENSIBLE = ("seeds", "methods")
+"""The options a later run may add to: every job depends on its seed and its method's name alone (and
+the test set on neither), so one directory can take more seeds and more methods later."""
+
+
 def run_identity(problem: Problem, config: ExperimentConfig) -> dict[str, JSONValue]:
     """What a run directory must share with a run to be resumed or extended by it: everything but the
-    seeds. Each seed's jobs depend on that seed alone (and the test set on none), so one directory can
-    take more seeds later; its manifest lists every seed any run asked of it."""
-    return _without_seeds(manifest(problem, config))
+    seeds and the methods. The directory's manifest lists every seed and method any run asked of it,
+    and each run does (or resumes) the work of all of them."""
+    return _identity_of(manifest(problem, config))
 
 
-def _without_seeds(found: dict[str, Any]) -> dict[str, JSONValue]:
+def _identity_of(found: dict[str, Any]) -> dict[str, JSONValue]:
     # Round-trip through JSON so tuples and lists compare equal, and the caller's dict stays whole.
     identity: dict[str, Any] = json.loads(json.dumps(found))
-    identity.get("config", {}).pop("seeds", None)
+    for option in _EXTENSIBLE:
+        identity.get("config", {}).pop(option, None)
     return identity
 
 
-def _seeds_of(found: dict[str, Any]) -> tuple[int, ...]:
-    return tuple(int(s) for s in found["config"]["seeds"])
+def _stored_config(found: dict[str, Any], config: ExperimentConfig) -> ExperimentConfig:
+    """``config`` with the seeds and methods of the manifest ``found`` (the rest is the same)."""
+    stored = found["config"]
+    return dataclasses.replace(
+        config, seeds=tuple(int(s) for s in stored["seeds"]), methods=tuple(str(m) for m in stored["methods"])
+    )
+
+
+def _joined(stored: ExperimentConfig, config: ExperimentConfig) -> ExperimentConfig:
+    """The directory's seeds and methods, then those ``config`` adds, in the order asked."""
+    return dataclasses.replace(
+        stored,
+        seeds=(*stored.seeds, *(s for s in config.seeds if s not in stored.seeds)),
+        methods=(*stored.methods, *(m for m in config.methods if m not in stored.methods)),
+    )
 
 
 def _differences(old: Any, new: Any, prefix: str = "") -> list[str]:
@@ -122,17 +141,25 @@ def _refuse(run_dir: Path, differences: list[str]) -> None:
 
 
 def _identity_differences(found: dict[str, Any], problem: Problem, config: ExperimentConfig) -> list[str]:
-    return _differences(_without_seeds(found), run_identity(problem, config))
+    return _differences(_identity_of(found), run_identity(problem, config))
 
 
-def check_run_dir(run_dir: Path, problem: Problem, config: ExperimentConfig) -> tuple[int, ...] | None:
-    """The seeds of the run in ``run_dir`` that ``config`` resumes or extends (None: no run there yet);
-    raises ConfigError if it holds another configuration."""
+def check_run_dir(run_dir: Path, problem: Problem, config: ExperimentConfig) -> ExperimentConfig | None:
+    """The configuration of the run in ``run_dir`` that ``config`` resumes or extends: the directory's
+    seeds and methods, then those ``config`` adds (None: no run there yet). Raises ConfigError if it
+    holds another configuration."""
+    listed = _listed_config(run_dir, problem, config)
+    return None if listed is None else _joined(listed, config)
+
+
+def _listed_config(run_dir: Path, problem: Problem, config: ExperimentConfig) -> ExperimentConfig | None:
+    """``config`` with the seeds and methods the manifest in ``run_dir`` lists (None: no run there yet);
+    raises ConfigError if the directory holds another configuration."""
     found = _stored_manifest(run_dir)
     if found is None:
         return None
     _refuse(run_dir, _identity_differences(found, problem, config))
-    return _seeds_of(found)
+    return _stored_config(found, config)
 
 
 @contextlib.contextmanager
@@ -312,23 +339,23 @@ def _report_so_far(root: Path, problem: Problem, config: ExperimentConfig, spec:
     _refuse(root, [d for d in differences if not d.split(":")[0].endswith(FINGERPRINT_SUFFIX)])
     stored = dataclasses.replace(problem, description=found["problem"])
     return _write_report(
-        root, stored, config, _seeds_of(found), spec, wall_seconds=None, job_seconds={}, changed_since=changed
+        root, stored, _stored_config(found, config), spec, wall_seconds=None, job_seconds={},
+        changed_since=changed,
     )
 
 
 def _write_report(
     root: Path,
     problem: Problem,
-    config: ExperimentConfig,
-    seeds: tuple[int, ...],
+    whole: ExperimentConfig,
     spec: Specification,
     *,
     wall_seconds: float | None,
     job_seconds: dict[str, float],
     changed_since: Sequence[str] = (),
 ) -> Results:
-    """The report of every seed of ``seeds`` (the run directory's) evaluated so far."""
-    whole = dataclasses.replace(config, seeds=seeds)
+    """The report of every seed of ``whole`` (the run directory's configuration) whose every method has
+    been evaluated so far."""
     planner = Planner(loop._Context(problem, whole, str(root)), n_cells=cell_count(spec), lookahead=1)
     evaluated = planner.evaluated_seeds()
     if not planner.test_done or not evaluated:
@@ -336,11 +363,11 @@ def _write_report(
     return report.write_report(
         root,
         problem,
-        dataclasses.replace(config, seeds=tuple(evaluated)),
+        dataclasses.replace(whole, seeds=tuple(evaluated)),
         spec,
         wall_seconds=wall_seconds,
         job_seconds=job_seconds,
-        configured_seeds=seeds,
+        configured_seeds=whole.seeds,
         changed_since=changed_since,
     )
 
@@ -367,7 +394,9 @@ def run_experiment(
     command: str | None = None,
 ) -> Results:
     """Runs (or resumes) an experiment in ``run_dir`` and writes its report there; returns the results
-    (``print(results)`` shows the overall table).
+    (``print(results)`` shows the overall table). A directory that holds a run of the same
+    configuration but other seeds or methods takes ``config``'s as well: the run does (or resumes) the
+    work of every seed and method the directory then lists, and reports them all.
 
     ``workers``: worker processes (0 runs every job in this process); ``executor``: where the jobs run
     instead (e.g. ``executors.RayExecutor(workers=4)``; default ``LocalExecutor(workers)``).
@@ -386,21 +415,20 @@ def run_experiment(
     root = Path(run_dir)
     spec = problem.specification()
     _check_sizes(config, cell_count(spec))
-    try:
-        methods = resolve(config.arms)
-    except PluginError as exc:
-        raise ConfigError(str(exc)) from None
     if report_only:
         return _report_so_far(root, problem, config, spec)
-    stored_seeds = check_run_dir(root, problem, config)
-    known = stored_seeds or ()
-    seeds = (*known, *(s for s in config.seeds if s not in known))
+    listed = _listed_config(root, problem, config)
+    whole = config if listed is None else _joined(listed, config)
+    try:
+        methods = resolve(whole.arms)
+    except PluginError as exc:
+        raise ConfigError(str(exc)) from None
     root.mkdir(parents=True, exist_ok=True)
     with _locked(root):
-        if seeds != stored_seeds:
-            store.write_json(root / _MANIFEST, manifest(problem, dataclasses.replace(config, seeds=seeds)))
+        if whole != listed:
+            store.write_json(root / _MANIFEST, manifest(problem, whole))
         store.remove_partial(root)
-        ctx = loop._Context(problem, config, str(root), methods)
+        ctx = loop._Context(problem, whole, str(root), methods)
         planner = Planner(ctx, n_cells=cell_count(spec), lookahead=max(1, executor.workers))
         if reporter is None:
             emit = None if log is None else (lambda line: print(line, file=log, flush=True))
@@ -434,7 +462,5 @@ def run_experiment(
                     command=command,
                 ),
             )
-        results = _write_report(
-            root, problem, config, seeds, spec, wall_seconds=wall, job_seconds=display.durations
-        )
+        results = _write_report(root, problem, whole, spec, wall_seconds=wall, job_seconds=display.durations)
     return results

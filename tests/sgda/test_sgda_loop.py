@@ -282,6 +282,37 @@ def test_more_seeds_extend_a_run_directory_and_the_report_covers_them_all(
     assert again["config"]["seeds"] == [0, 1]
 
 
+def test_more_methods_extend_a_run_directory_on_every_seed_it_holds(
+    reference: tuple[Path, dict[str, Any], Any], tmp_path: Path
+) -> None:
+    root, results, _ = reference
+    run_dir = tmp_path / "run"
+    shutil.copytree(root, run_dir)
+    Recording.log, Recording.fail_at = [], None
+    added = replace(CONFIG, methods=("sgda-no-bonus",))
+    extended = run_experiment(recording_problem(), added, run_dir, workers=0, progress=False).to_json()
+    # Only the new method's rounds ran (the test set, the initial data and the paper's methods were there).
+    kinds = Counter(kind for kind, _, _ in Recording.log)
+    assert kinds["demonstration"] == CONFIG.rounds * CONFIG.selected
+    assert extended["config"]["methods"] == [*METHODS, "sgda-no-bonus"]
+    assert json.loads((run_dir / "run.json").read_text())["config"]["methods"] == [*METHODS, "sgda-no-bonus"]
+    for learner, method in results["methods"].items():
+        assert extended["methods"][learner]["seeds"] == method["seeds"]
+    # A method depends on its seed alone: run by itself in a directory of its own it gives the same.
+    alone = run_experiment(toy.problem(), added, tmp_path / "alone", workers=0, progress=False).to_json()
+    assert extended["methods"]["sgda-no-bonus"]["seeds"] == alone["methods"]["sgda-no-bonus"]["seeds"]
+    # A later run asking for one method and another seed does the directory's whole work on that seed.
+    Recording.log = []
+    more = run_experiment(recording_problem(), replace(CONFIG, seeds=(1,), methods=("uniform",)), run_dir,
+                          workers=0, progress=False).to_json()
+    assert more["config"]["seeds"] == [0, 1] and more["config"]["methods"] == [*METHODS, "sgda-no-bonus"]
+    assert all(set(m["seeds"]) == {"0", "1"} for m in more["methods"].values())
+    demos = sum(1 for kind, _, _ in Recording.log if kind == "demonstration")
+    assert demos == CONFIG.initial_episodes + (len(METHODS) + 1) * CONFIG.rounds * CONFIG.selected
+    again = run_experiment(toy.problem(), CONFIG, run_dir, workers=0, report_only=True).to_json()
+    assert again["config"]["methods"] == more["config"]["methods"] and again["config"]["seeds"] == [0, 1]
+
+
 def test_bad_configurations_are_refused(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="m must be <= k"):
         replace(CONFIG, selected=5)
