@@ -20,7 +20,7 @@ from typing import Any
 
 from . import loop, store
 from .loop import Arm, EvaluateLearner, InitialData, JobKey, TestAssemble, TestChunk
-from .progress import SILENT
+from .progress import SILENT, JobReporter
 
 __all__ = ["Outputs", "apply", "job_inputs", "run_pure"]
 
@@ -73,16 +73,18 @@ def job_inputs(ctx: loop._Context, key: JobKey, args: tuple[Any, ...]) -> dict[s
     return _files_under(ctx.path, _relative_inputs(ctx, key, args))
 
 
-def run_pure(function: Callable[..., None], args: tuple[Any, ...], inputs: Mapping[str, bytes]) -> Outputs:
+def run_pure(function: Callable[..., None], args: tuple[Any, ...], inputs: Mapping[str, bytes], *,
+             reporter: JobReporter = SILENT) -> Outputs:
     """Runs ``function(*args)`` (a job; ``args[0]`` its context) on a private copy of ``inputs`` and
-    returns what it wrote and removed there. Touches no file outside a temporary directory."""
+    returns what it wrote and removed there, telling ``reporter`` how it goes. Touches no file outside
+    a temporary directory."""
     ctx: loop._Context = args[0]
     with tempfile.TemporaryDirectory(prefix="sgda-task-") as scratch:
         root = Path(scratch)
         for name, data in inputs.items():
             (root / name).parent.mkdir(parents=True, exist_ok=True)
             (root / name).write_bytes(data)
-        function(dataclasses.replace(ctx, root=scratch), *args[1:], reporter=SILENT)
+        function(dataclasses.replace(ctx, root=scratch), *args[1:], reporter=reporter)
         after = _files_under(root, [Path(".")])
     written = {name: data for name, data in after.items() if inputs.get(name) != data}
     removed = tuple(sorted(name for name in inputs if name not in after))

@@ -12,6 +12,7 @@ import contextlib
 import dataclasses
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -31,7 +32,7 @@ from sgda_spec.sgda.learner import BCConfig
 from sgda_spec.sgda.loop import ExperimentConfig
 from sgda_spec.sgda.methods import PAPER_METHODS, resolve
 from sgda_spec.sgda.outcomes import cell_count
-from sgda_spec.sgda.progress import SILENT
+from sgda_spec.sgda.progress import SILENT, CallbackReporter
 from sgda_spec.sgda.runner import _phase_status, run_experiment
 from sgda_spec.testing.processes import descendants, survivors
 from sgda_spec.testing.runs import run_content
@@ -49,11 +50,28 @@ def comparable(root: Path) -> dict[str, Any]:
     return found
 
 
+def lines_by_job(lines: list[str]) -> dict[str, list[str]]:
+    """A run's log lines ("[12:00:00] arm:0:sgda round 1/2 done: ..."), per job in the order they came,
+    without the clock and the durations (which differ between runs)."""
+    found: dict[str, list[str]] = {}
+    for line in lines:
+        key, message = line.split(" ", 2)[1:]
+        found.setdefault(key, []).append(re.sub(r"done in \d+ s", "done", message))
+    return found
+
+
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+def reference_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], dict[str, list[str]]]:
     root = tmp_path_factory.mktemp("local") / "run"
-    run_experiment(toy.problem(), CONFIG, root, executor=LocalExecutor(2))
-    return comparable(root)
+    lines: list[str] = []
+    run_experiment(toy.problem(), CONFIG, root, executor=LocalExecutor(2),
+                   reporter=CallbackReporter(lines.append))
+    return comparable(root), lines_by_job(lines)
+
+
+@pytest.fixture(scope="module")
+def reference(reference_run: tuple[dict[str, Any], dict[str, list[str]]]) -> dict[str, Any]:
+    return reference_run[0]
 
 
 def ray_processes() -> set[int]:
@@ -89,11 +107,19 @@ pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::F
 
 
 @pytest.mark.ray
-def test_ray_gives_the_local_pools_run_bit_for_bit(
-    ray_instance: Any, reference: dict[str, Any], tmp_path: Path
+def test_ray_gives_the_local_pools_run_bit_for_bit_and_its_log_lines(
+    ray_instance: Any, reference_run: tuple[dict[str, Any], dict[str, list[str]]], tmp_path: Path
 ) -> None:
-    run_experiment(toy.problem(), CONFIG, tmp_path / "run", executor=RayExecutor(workers=2))
-    assert comparable(tmp_path / "run") == reference
+    lines: list[str] = []
+    run_experiment(toy.problem(), CONFIG, tmp_path / "run", executor=RayExecutor(workers=2),
+                   reporter=CallbackReporter(lines.append))
+    content, local_lines = reference_run
+    assert comparable(tmp_path / "run") == content
+    # The tasks' own lines (each round's outcomes) reach the driver, before their job's end, as locally.
+    assert lines_by_job(lines) == local_lines
+    arm = local_lines["arm:0:sgda"]
+    assert arm[0].startswith("round 1/2 done: learner cells of the pool")
+    assert arm[1].startswith("round 2/2 done") and arm[2:] == ["done"]
 
 
 def _task_pids(prefix: bytes) -> list[int]:
