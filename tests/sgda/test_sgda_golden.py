@@ -2,7 +2,10 @@
 give the results.json written by commit 0563f9a (before methods became objects), bit for bit.
 
 The golden files hold every deterministic part of results.json (timings and the fingerprints of
-source files are left out: they change with any edit of the simulator, not with the results).
+source files are left out: they change with any edit of the simulator, not with the results), computed
+on MKL's AVX2 path, which the suite pins (tests/conftest.py): the same bits on AVX-512 and AVX2 machines.
+(toy.json was first written on an AVX-512 machine's native path and rewritten from 0563f9a's own code on
+the AVX2 path, which the present code reproduces; they differ in the last digits of DTW and L1 only.)
 Regenerate them only when a change of the numbers is intended, and say so in the commit.
 """
 
