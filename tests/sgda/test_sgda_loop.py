@@ -51,6 +51,11 @@ class Recording:
     def __init__(self) -> None:
         self.inner = toy.CarFollowing()
 
+    @staticmethod
+    def demonstrations() -> int:
+        """The demonstrations the expert gave since the log was last reset."""
+        return sum(1 for kind, _, _ in Recording.log if kind == "demonstration")
+
     @property
     def space(self) -> ParameterSpace:
         return self.inner.space
@@ -58,11 +63,10 @@ class Recording:
     def rollout(self, driver: Driver, conditions: Conditions, seed: int) -> Trajectory:
         if isinstance(driver, Expert):
             Recording.log.append((driver.value, json.dumps(dict(conditions), sort_keys=True), seed))
-            demos = sum(1 for kind, _, _ in Recording.log if kind == "demonstration")
             if (
                 driver is Expert.DEMONSTRATION
                 and Recording.fail_at is not None
-                and demos >= Recording.fail_at
+                and Recording.demonstrations() >= Recording.fail_at
             ):
                 raise RuntimeError("simulated crash")
         return self.inner.rollout(driver, conditions, seed)
@@ -234,8 +238,7 @@ def test_resume_after_a_kill_and_after_a_crash_gives_the_uninterrupted_results(
     resumed = run_experiment(recording_problem(), CONFIG, run_dir, workers=0, progress=False).to_json()
     assert comparable(resumed) == comparable(results)
     # Only what was missing was redone: ind-props' second round and the uniform baseline.
-    demos = sum(1 for kind, _, _ in Recording.log if kind == "demonstration")
-    assert demos == CONFIG.selected + CONFIG.rounds * CONFIG.selected
+    assert Recording.demonstrations() == CONFIG.selected + CONFIG.rounds * CONFIG.selected
     # The crashed invocation's time is kept beside the finished one's (a SIGKILL leaves no record).
     invocations = resumed["invocations"]
     assert [i["completed"] for i in invocations] == [False, True]
@@ -255,18 +258,24 @@ def test_a_run_directory_of_another_configuration_is_refused_before_any_work(
     assert sorted(str(p) for p in root.rglob("*")) == before
 
 
+def copy_of_the_reference_run(root: Path, tmp_path: Path) -> Path:
+    """A copy of the reference run directory, and the expert's recorded queries reset."""
+    run_dir = tmp_path / "run"
+    shutil.copytree(root, run_dir)
+    Recording.log, Recording.fail_at = [], None
+    return run_dir
+
+
 def test_more_seeds_extend_a_run_directory_and_the_report_covers_them_all(
     reference: tuple[Path, dict[str, Any], Any], tmp_path: Path
 ) -> None:
     root, results, _ = reference
-    run_dir = tmp_path / "run"
-    shutil.copytree(root, run_dir)
-    Recording.log, Recording.fail_at = [], None
+    run_dir = copy_of_the_reference_run(root, tmp_path)
     extended = run_experiment(recording_problem(), replace(CONFIG, seeds=(1,)), run_dir, workers=0,
                               progress=False).to_json()
     # Only seed 1 ran (the test set and seed 0 were there); the report covers both seeds.
-    demos = sum(1 for kind, _, _ in Recording.log if kind == "demonstration")
-    assert demos == CONFIG.initial_episodes + len(METHODS) * CONFIG.rounds * CONFIG.selected
+    per_method = CONFIG.rounds * CONFIG.selected
+    assert Recording.demonstrations() == CONFIG.initial_episodes + len(METHODS) * per_method
     assert extended["config"]["seeds"] == [0, 1]
     assert json.loads((run_dir / "run.json").read_text())["config"]["seeds"] == [0, 1]
     for learner, method in results["methods"].items():
@@ -286,14 +295,11 @@ def test_more_methods_extend_a_run_directory_on_every_seed_it_holds(
     reference: tuple[Path, dict[str, Any], Any], tmp_path: Path
 ) -> None:
     root, results, _ = reference
-    run_dir = tmp_path / "run"
-    shutil.copytree(root, run_dir)
-    Recording.log, Recording.fail_at = [], None
+    run_dir = copy_of_the_reference_run(root, tmp_path)
     added = replace(CONFIG, methods=("sgda-no-bonus",))
     extended = run_experiment(recording_problem(), added, run_dir, workers=0, progress=False).to_json()
     # Only the new method's rounds ran (the test set, the initial data and the paper's methods were there).
-    kinds = Counter(kind for kind, _, _ in Recording.log)
-    assert kinds["demonstration"] == CONFIG.rounds * CONFIG.selected
+    assert Recording.demonstrations() == CONFIG.rounds * CONFIG.selected
     assert extended["config"]["methods"] == [*METHODS, "sgda-no-bonus"]
     assert json.loads((run_dir / "run.json").read_text())["config"]["methods"] == [*METHODS, "sgda-no-bonus"]
     for learner, method in results["methods"].items():
@@ -307,8 +313,8 @@ def test_more_methods_extend_a_run_directory_on_every_seed_it_holds(
                           workers=0, progress=False).to_json()
     assert more["config"]["seeds"] == [0, 1] and more["config"]["methods"] == [*METHODS, "sgda-no-bonus"]
     assert all(set(m["seeds"]) == {"0", "1"} for m in more["methods"].values())
-    demos = sum(1 for kind, _, _ in Recording.log if kind == "demonstration")
-    assert demos == CONFIG.initial_episodes + (len(METHODS) + 1) * CONFIG.rounds * CONFIG.selected
+    per_method = CONFIG.rounds * CONFIG.selected
+    assert Recording.demonstrations() == CONFIG.initial_episodes + (len(METHODS) + 1) * per_method
     again = run_experiment(toy.problem(), CONFIG, run_dir, workers=0, report_only=True).to_json()
     assert again["config"]["methods"] == more["config"]["methods"] and again["config"]["seeds"] == [0, 1]
 
