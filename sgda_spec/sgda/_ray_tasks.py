@@ -5,10 +5,9 @@ come back as its return value, and the driver writes them. What a task reports o
 its log lines) goes to a mailbox actor on the driver's node, which the driver empties as it waits:
 at most every half second while the task runs, and all of it before the task returns, so a job's lines
 come before its end, as with local workers. Progress is best effort: a mailbox that fails costs lines,
-never the run. A task whose worker process or node dies is
-started again by Ray (``max_retries``); a task that raises is not (a bug or bad input fails the same way
-every time). Closing a session cancels the tasks still outstanding and shuts down the Ray instance it
-started (not a cluster it joined).
+never the run. A task whose worker process or node dies is started again by Ray (``max_retries``); a
+task that raises is not (a bug or bad input fails the same way every time). Closing a session cancels
+the tasks still outstanding and shuts down the Ray instance it started (not a cluster it joined).
 """
 
 from __future__ import annotations

@@ -33,7 +33,7 @@ from .registry import PluginError
 from .reproducibility import fingerprint, source_commit
 from .results import Invocation, Results
 
-__all__ = ["FINGERPRINT_SUFFIX", "JobFailed", "check_run_dir", "manifest", "run_experiment", "run_identity"]
+__all__ = ["FINGERPRINT_SUFFIX", "JobFailed", "manifest", "run_experiment", "run_identity"]
 
 _MANIFEST = "run.json"
 _MANIFEST_FORMAT = 1
@@ -142,14 +142,6 @@ def _refuse(run_dir: Path, differences: list[str]) -> None:
 
 def _identity_differences(found: dict[str, Any], problem: Problem, config: ExperimentConfig) -> list[str]:
     return _differences(_identity_of(found), run_identity(problem, config))
-
-
-def check_run_dir(run_dir: Path, problem: Problem, config: ExperimentConfig) -> ExperimentConfig | None:
-    """The configuration of the run in ``run_dir`` that ``config`` resumes or extends: the directory's
-    seeds and methods, then those ``config`` adds (None: no run there yet). Raises ConfigError if it
-    holds another configuration."""
-    listed = _listed_config(run_dir, problem, config)
-    return None if listed is None else _joined(listed, config)
 
 
 def _listed_config(run_dir: Path, problem: Problem, config: ExperimentConfig) -> ExperimentConfig | None:
