@@ -313,16 +313,15 @@ def _report(spec: Spec, paths: Sequence[str], evaluation: Evaluation | None, cov
             *, floor: int | None) -> dict[str, Any]:
     """Everything ``check`` prints, as the JSON document ``--json`` writes."""
     size = spec.partition.size
-    n = len(spec.properties)
     holds = None if evaluation is None else evaluation.satisfied.sum(axis=0)
     cells: list[dict[str, Any]]
     if coverage is None:
         listed = "all" if size <= MAX_LISTED_CELLS else "none"
-        cells = [_cell_entry(spec.partition[i], None, n) for i in range(size)] if listed == "all" else []
+        cells = [_cell_entry(spec.partition[i], None) for i in range(size)] if listed == "all" else []
     else:
         listed = "all" if size <= MAX_LISTED_CELLS else "nonempty"
         rows: Iterable[CellCount] = coverage if listed == "all" else coverage.nonempty()
-        cells = [_cell_entry(row.cell, row, n) for row in rows]
+        cells = [_cell_entry(row.cell, row) for row in rows]
     report: dict[str, Any] = {
         "spec": spec.source,
         "params": dict(spec.params),
@@ -344,9 +343,9 @@ def _report(spec: Spec, paths: Sequence[str], evaluation: Evaluation | None, cov
     return report
 
 
-def _cell_entry(cell: Cell, row: CellCount | None, n: int) -> dict[str, Any]:
+def _cell_entry(cell: Cell, row: CellCount | None) -> dict[str, Any]:
     entry: dict[str, Any] = {"index": cell.index, "label": cell.label,
-                             "notation": cell_notation(_holds(cell.index, n)), "weight": cell.weight,
+                             "notation": cell_notation(cell.holds), "weight": cell.weight,
                              "formula": cell.formula}
     if row is not None:
         entry.update(count=row.count, fraction=row.fraction, target=row.target, status=_status(row),
@@ -411,10 +410,6 @@ def _print_text(report: Mapping[str, Any], out: TextIO) -> None:
         else:
             out.write(f"FAILED: {coverage['short']} of {size} cells hold fewer than {_traces(floor)} "
                       f"(--min-per-cell {floor})\n")
-
-
-def _holds(index: int, n: int) -> list[bool]:
-    return [bool((index >> j) & 1) for j in range(n)]
 
 
 def cell_notation(holds: Sequence[bool]) -> str:
