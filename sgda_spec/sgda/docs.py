@@ -1035,10 +1035,31 @@ def _confirmation_lines(committed: Committed) -> list[str]:
     confirmed = [o for o in tested if _confirmed(o, pre.alpha)]
     lines += [
         "",
-        f"{len(confirmed)} of {len(found.outcomes)} hypotheses confirmed ({len(tested)} tested).",
+        f"{len(confirmed)} of {len(found.outcomes)} hypotheses confirmed ({len(tested)} tested)."
+        + _without_pending(found.outcomes, pre),
         "",
     ]
     return lines
+
+
+def _without_pending(outcomes: Sequence[Outcome], pre: Preregistration) -> str:
+    """Whether the verdicts hang on counting the pending comparisons at p = 1: Holm over the tested
+    hypotheses alone, as a check beside (never instead of) the registered family."""
+    tested = [o for o in outcomes if o.why is None and o.tested is not None]
+    if not pre.pending or not tested:
+        return ""
+    alone = stats.holm([o.tested.p for o in tested if o.tested is not None])
+    smallest = min((a for a in alone if a is not None), default=None)
+    if smallest is None:
+        return ""
+    held = sum(a is not None and a < pre.alpha for a in alone)
+    return (
+        f" Without the {sum(p.comparisons for p in pre.pending)} pending comparisons (Holm over the "
+        f"{len(tested)} tested alone, not the registered family) {held} would be confirmed (smallest "
+        f"adjusted p {p_text(smallest)}): the verdicts "
+        + ("do not depend" if held == sum(_confirmed(o, pre.alpha) for o in tested) else "depend")
+        + " on counting them."
+    )
 
 
 # ---------------------------------------------------------------------------------------------------

@@ -420,6 +420,41 @@ def test_comparisons_pending_by_rule_count_in_the_family_at_p_1(confirmed_dir: P
     )
     assert f"Holm's step-down over {family} at 0.05" in section
     assert f"one-sided paired t with Holm over {family} at 0.05): 2 tested" in readme
+    # Beside the registered family, whether its verdicts hang on the pending p = 1 members.
+    _, alone = _expected_p(confirmed_dir, family=2)
+    held, registered_held = sum(p < 0.05 for p in alone.values()), sum(p < 0.05 for p in holm.values())
+    smallest = min(alone.values())
+    assert (
+        f"Without the 4 pending comparisons (Holm over the 2 tested alone, not the registered family) {held} "
+        f"would be confirmed (smallest adjusted p {'<0.001' if smallest < 0.001 else f'{smallest:.3f}'}): "
+        f"the verdicts {'do not depend' if held == registered_held else 'depend'} on counting them."
+    ) in section
+
+
+@pytest.mark.parametrize(
+    ("adjusted", "expected"),
+    [(1.0, "depend"), (0.04, "do not depend")],
+)
+def test_the_check_without_pending_comparisons_says_when_the_verdicts_hang_on_them(
+    confirmed_dir: Path, tmp_path: Path, adjusted: float, expected: str
+) -> None:
+    pending = [{"id": "H9", "comparisons": 4, "rule": "the best new method, where it led"}]
+    registered = _preregistration(tmp_path / "preregistration.json", pending=pending)
+    found = docs.load(confirmed_dir, preregistration=registered).confirmation
+    assert found is not None
+    # Two tested hypotheses at one-sided p 0.01 and 0.02: Holm over the two alone gives 0.02 and 0.02.
+    tested = [o for o in found.outcomes if o.why is None and o.tested is not None]
+    outcomes = [
+        dataclasses.replace(o, tested=dataclasses.replace(o.tested, p=p, adjusted=adjusted))
+        for o, p in zip(tested, (0.01, 0.02), strict=True)
+        if o.tested is not None
+    ]
+    sentence = docs._without_pending(outcomes, found.preregistration)
+    assert sentence == (
+        " Without the 4 pending comparisons (Holm over the 2 tested alone, not the registered family) 2 "
+        f"would be confirmed (smallest adjusted p 0.020): the verdicts {expected} on counting them."
+    )
+    assert docs._without_pending(outcomes, dataclasses.replace(found.preregistration, pending=())) == ""
 
 
 def test_a_confirmation_on_other_seeds_than_registered_is_not_tested(
