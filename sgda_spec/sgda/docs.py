@@ -886,11 +886,23 @@ def _confirmation_sentence(committed: Committed) -> str:
     tested = [o for o in outcomes if o.why is None]
     confirmed = [o.hypothesis.id for o in tested if _confirmed(o, found.preregistration.alpha)]
     pre = found.preregistration
+    found_words = "; ".join(_tested_words(o) for o in tested)
     return (
         f"**Confirmation** (pre-registered: {len(outcomes)} hypotheses, seeds {_seeds(pre.seeds)}, one-sided "
         f"paired t with Holm over {pre.holm_words()} at {pre.alpha:g}): {len(tested)} tested, "
-        f"{len(confirmed)} confirmed{': ' + ', '.join(confirmed) if confirmed else ''} (docs/results.md, "
-        f"Confirmation). Everything else here is {exploratory}."
+        f"{len(confirmed)} confirmed{': ' + ', '.join(confirmed) if confirmed else ''}"
+        f"{f' ({found_words})' if found_words else ''} (docs/results.md, Confirmation). Everything else "
+        f"here is {exploratory}."
+    )
+
+
+def _tested_words(outcome: Outcome) -> str:
+    """A tested hypothesis for the reading: what it compares where, the difference, p and Holm's p."""
+    h, t = outcome.hypothesis, outcome.tested
+    assert t is not None  # tested: the caller's filter
+    return (
+        f"{h.id} {label_of(h.method)} − {label_of(h.baseline)} on {h.setting} {METRIC_NAMES[h.metric]} "
+        f"{points(t.difference.mean)} points, p {p_text(t.p)}, Holm {p_text(t.adjusted)}"
     )
 
 

@@ -382,6 +382,11 @@ def test_a_confirmation_is_its_own_section_tested_one_sided_with_holm_over_its_f
         "**Confirmation** (pre-registered: 3 hypotheses, seeds 10, 11, one-sided paired t with Holm over "
         f"all 3 at 0.05): 2 tested, {confirmed} confirmed" in readme
     )
+    # The reading names each tested hypothesis with its difference, p and Holm's p, as the table has them.
+    for name in ("H1", "H2"):
+        cells = rows[name].strip("| ").split(" | ")
+        words = f"{name} {cells[2]} on another {cells[3]} {cells[5]} points, p {cells[9]}, Holm {cells[10]}"
+        assert words in readme, words
 
 
 def _expected_p(confirmed_dir: Path, *, family: int) -> tuple[dict[str, float], dict[str, float]]:
