@@ -12,13 +12,22 @@ imported only then.
 """
 
 from ._rtamt import from_rtamt
-from .errors import SpecError, SpecNameError, SpecSyntaxError, SpecTypeError, SpecValueError, TraceError
+from .errors import (
+    BadInput,
+    SpecError,
+    SpecNameError,
+    SpecSyntaxError,
+    SpecTypeError,
+    SpecValueError,
+    TraceError,
+)
 from .monitor.online import OnlineMonitor, PartitionOnlineMonitor, PartitionVerdict, Status, Verdict
 from .partition import Cell, CellCount, Coverage, Partition
 from .spec import Evaluation, Monitor, Property, Spec, load_spec, parse_spec
 from .traces import TraceSet, read_traces
 
 __all__ = [
+    "BadInput",
     "Cell",
     "CellCount",
     "Coverage",

@@ -19,9 +19,11 @@ With ``--time-tolerance`` it adds how far the traces' times were from their grid
 dataset recorded through ``SpecMonitor``, whether the verdicts it stored in ``info["spec"]`` agree
 with check's (docs/traces.md). ``--json`` prints the same content as one JSON document.
 
-Exit status: 0 success; 1 ``check --min-per-cell N`` found a cell with fewer than N traces; 2 bad
-input or usage (the message names the file, line and column, or the trace, signal and sample); 3 an
-internal error (a bug: please report it; ``SGDA_SPEC_DEBUG=1`` shows the traceback).
+Exit status (:func:`exit_status`, the same for every command, the plugins' included): 0 success; 1
+``check --min-per-cell N`` found a cell with fewer than N traces; 2 bad input or usage (a ``BadInput``
+such as a ``SpecError``, or a file that cannot be read: the message names the file, line and column, or
+the trace, signal and sample); 130 interrupted; 3 anything else, an internal error (a bug: the traceback
+is printed, please report it; ``SGDA_SPEC_DEBUG=1`` lets the exception propagate instead).
 """
 
 from __future__ import annotations
@@ -32,13 +34,14 @@ import json
 import math
 import os
 import sys
+import traceback
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, TextIO
 
 import numpy as np
 
-from .errors import SpecError
+from .errors import BadInput, SpecError
 from .parser import DEFAULT_TIME_UNIT, TIME_UNITS
 from .partition import Cell, CellCount, Coverage
 from .spec import Evaluation, Spec, load_spec, spec_from_record
@@ -60,6 +63,7 @@ EXIT_OK = 0
 EXIT_SHORT = 1
 EXIT_ERROR = 2
 EXIT_INTERNAL = 3
+EXIT_INTERRUPTED = 130
 
 PLUGIN_GROUP = "sgda_spec.commands"
 _BUILT_IN = ("check",)
@@ -89,33 +93,58 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Runs the command line ``argv`` (default ``sys.argv[1:]``) and returns the exit status."""
     args = list(sys.argv[1:] if argv is None else argv)
     plugins = _plugins()
+    prog = "sgda-spec"
     try:
         if args and args[0] in plugins:
+            prog = f"sgda-spec {args[0]}"
             return _run_plugin(args[0], plugins[args[0]], args[1:])
         namespace = _parser(plugins).parse_args(args)
         run: Run = namespace.run
         return int(run(namespace) or EXIT_OK)
     except SystemExit as exc:  # --help, --version, usage errors, and commands that exit
-        return _exit_status(exc)
-    except SpecError as exc:
-        print(exc, file=sys.stderr)
-        return EXIT_ERROR
-    except OSError as exc:
-        where = f"{exc.filename}: " if exc.filename else ""
-        print(f"sgda-spec: {where}{exc.strerror or exc}", file=sys.stderr)
-        return EXIT_ERROR
-    except KeyboardInterrupt:
-        return 130
-    except Exception as exc:
-        if os.environ.get("SGDA_SPEC_DEBUG"):
+        return _system_exit_status(exc)
+    except (Exception, KeyboardInterrupt) as exc:
+        status = exit_status(exc)
+        if status == EXIT_INTERNAL and os.environ.get("SGDA_SPEC_DEBUG"):
             raise
-        print(f"sgda-spec: internal error: {type(exc).__name__}: {exc}\n"
-              "  please report this with the command line and its input files; "
-              "SGDA_SPEC_DEBUG=1 shows the traceback", file=sys.stderr)
-        return EXIT_INTERNAL
+        explain(exc, prog=prog, file=sys.stderr)
+        return status
 
 
-def _exit_status(exc: SystemExit) -> int:
+def exit_status(error: BaseException | None) -> int:
+    """The status a command that raised ``error`` (None: returned) exits with: 2 for bad input (a
+    ``BadInput``, e.g. a ``SpecError``, or an ``OSError``: a file that cannot be read or written), 130
+    for an interruption, 3 for anything else (a bug, a plugin's own ``ValueError`` included)."""
+    if error is None:
+        return EXIT_OK
+    if isinstance(error, KeyboardInterrupt):
+        return EXIT_INTERRUPTED
+    return EXIT_ERROR if isinstance(error, BadInput | OSError) else EXIT_INTERNAL
+
+
+def explain(error: BaseException, *, prog: str, file: TextIO) -> None:
+    """What ``sgda-spec`` prints for ``error`` raised by the command ``prog`` (e.g. "sgda-spec
+    experiment"): a spec error as it renders itself, other bad input as one line, an internal error as
+    its traceback followed by one line asking for a report; nothing for an interruption (the command
+    says what it kept)."""
+    lead = "sgda-spec: " if prog == "sgda-spec" else f"{prog}: error: "
+    if isinstance(error, KeyboardInterrupt):
+        return
+    if isinstance(error, OSError):
+        where = f"{error.filename}: " if error.filename else ""
+        print(f"{lead}{where}{error.strerror or error}", file=file)
+    elif isinstance(error, SpecError):
+        print(error, file=file)
+    elif isinstance(error, BadInput):
+        print(f"{lead}{error}", file=file)
+    else:
+        traceback.print_exception(error, file=file)
+        head = str(error).strip().splitlines()
+        print(f"{prog}: internal error: {type(error).__name__}: {head[0] if head else ''}\n"
+              "  please report this with the command line and its input files", file=file)  # fmt: skip
+
+
+def _system_exit_status(exc: SystemExit) -> int:
     code = exc.code
     if code is None:
         return EXIT_OK

@@ -1,6 +1,11 @@
 """The error family. Every error a user can cause is a ``SpecError``; spec errors carry a span and
 render as ``file:line:col: message``, the source line, a caret under the span and an optional hint.
 
+``BadInput`` is the root the ``sgda-spec`` command knows (``sgda_spec.cli.main``): an error of that
+family is the user's to fix and exits 2 with its message; any other exception is a bug and exits 3 with
+its traceback. ``SpecError`` is the language's member of it; an application built on this package roots
+its own errors in it too (the SGDA application's ``SgdaError``).
+
 Where a pass finds several independent errors (a file with two syntax errors, two unknown names in
 two properties) it raises the first, of its own class, carrying the others (``errors``); its text
 renders them all, in order."""
@@ -15,7 +20,12 @@ from .source import Span
 MAX_ERRORS = 20
 
 
-class SpecError(Exception):
+class BadInput(Exception):
+    """An error the user's input explains and the user can fix (a spec, a trace, an option, a file);
+    ``sgda-spec`` prints its message and exits 2. Subclass it (or ``SpecError``), never raise it."""
+
+
+class SpecError(BadInput):
     """Base of every error raised for bad user input (specs, parameters, traces)."""
 
     def __init__(self, message: str, *, span: Span | None = None, hint: str | None = None,

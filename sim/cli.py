@@ -17,6 +17,7 @@ import numpy as np
 from sgda_spec.files import TEMPORARY_MARK
 from sgda_spec.processes import sigterm_as_interrupt
 from sgda_spec.ray_support import RayUnavailable, add_executor_arguments, map_tasks, ray_address
+from sgda_spec.sgda.errors import SgdaError
 from sim import render
 from sim.conditions import CONDITION_SPACE, Conditions
 from sim.dataset import EpisodeFileError, episode_files, episode_name, read_episode, write_episode
@@ -43,7 +44,7 @@ def _max_jobs() -> int:
     return max(4, os.cpu_count() or 1)
 
 
-class _BadInput(Exception):
+class _BadInput(SgdaError):
     """Bad input from the user: reported in one line, exit code 2."""
 
 

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from sgda_spec.files import DATA_LIMIT, atomic_file, read_npz
+from sgda_spec.sgda.errors import SgdaError
 from sim.conditions import Conditions, InvalidConditions
 from sim.rollout import SIGNAL_NAMES, Episode
 
@@ -23,7 +24,7 @@ _ARRAYS = ("observations", "actions", "labels")
 _METADATA = ("conditions", "expert", "seed", "outcome")
 
 
-class EpisodeFileError(ValueError):
+class EpisodeFileError(SgdaError):
     """A file that is not a readable episode file."""
 
 

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from .config import ConfigError, ExperimentConfig, Problem
     from .environment import BatchEnvironment, Conditions, Driver, Environment, Expert, Policy, Trajectory
+    from .errors import SgdaError
     from .executors import Executor, ExecutorError, LocalExecutor, RayExecutor
     from .gym_problem import GymnasiumProblem
     from .learner import BCConfig, BCPolicy, LearnedPolicy, Learner, MLPLearner, train_bc
@@ -58,6 +59,7 @@ _WHERE = {
     "train_bc": "learner",
     "spec_from_text": "outcomes",
     "ConfigError": "config",
+    "SgdaError": "errors",
     "ExperimentConfig": "config",
     "Problem": "config",
     "METHODS": "methods",
@@ -160,6 +162,7 @@ __all__ = [
     "SamplerFactory",
     "SamplingConfig",
     "SeedResult",
+    "SgdaError",
     "Stats",
     "Trajectory",
     "confusion_matrix",

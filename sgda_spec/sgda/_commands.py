@@ -13,7 +13,7 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from sgda_spec.cli import EXIT_ERROR, OwnParser
+from sgda_spec.cli import OwnParser
 
 __all__ = ["configure_experiment", "configure_export_minari", "configure_report"]
 
@@ -25,9 +25,9 @@ def configure_experiment(parser: argparse.ArgumentParser) -> OwnParser:
 
 
 def _experiment(argv: Sequence[str]) -> int:
-    from .cli import main
+    from .cli import run
 
-    return main(argv)
+    return run(argv)
 
 
 def configure_report(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
@@ -66,16 +66,12 @@ def configure_report(parser: argparse.ArgumentParser) -> Callable[[argparse.Name
 
 def _report(args: argparse.Namespace) -> int:
     from . import store
-    from .merge import MergeError, merge_paths
+    from .merge import merge_paths
     from .report import markdown, write_results
 
-    try:
-        results = merge_paths(
-            args.inputs, allow_code_change=args.allow_code_change, across_machines=args.across_machines
-        )
-    except MergeError as exc:
-        print(f"sgda-spec report: error: {exc}", file=sys.stderr)
-        return EXIT_ERROR
+    results = merge_paths(
+        args.inputs, allow_code_change=args.allow_code_change, across_machines=args.across_machines
+    )
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         store.write_json(args.json, results.to_json())
@@ -102,15 +98,10 @@ def configure_export_minari(parser: argparse.ArgumentParser) -> Callable[[argpar
 
 
 def _export_minari(args: argparse.Namespace) -> int:
-    from .config import ConfigError
     from .export import export_minari
 
     out = args.out if args.out is not None else args.run / "minari"
-    try:
-        exported = export_minari(args.run, out, name=args.name)
-    except ConfigError as exc:
-        print(f"sgda-spec export-minari: error: {exc}", file=sys.stderr)
-        return EXIT_ERROR
+    exported = export_minari(args.run, out, name=args.name)
     for dataset in exported.ids:
         print(dataset)
     left = f"; {exported.skipped} episode(s) of fewer than two rows left out" if exported.skipped else ""

@@ -8,10 +8,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from sgda_spec import SpecError
+from sgda_spec import BadInput
 
 from .config import ConfigError
-from .space import InvalidConditions
 
 __all__ = ["Event", "ExecutorError", "user_error"]
 
@@ -26,7 +25,7 @@ exception (a bug) or a worker that died; ``details`` is the traceback."""
 def user_error(exc: BaseException | None) -> str | None:
     """The message of an error the user can act on (a spec or trace error, a configuration or
     condition that cannot run) raised inside a job, as the user should see it; None for any other."""
-    if isinstance(exc, SpecError | ConfigError | InvalidConditions):
+    if isinstance(exc, BadInput):
         return str(exc)
     return None
 

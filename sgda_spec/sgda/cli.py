@@ -23,6 +23,7 @@ import textwrap
 import typing
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from sgda_spec.cli import finite_number, whole_number
 from sgda_spec.ray_support import add_executor_arguments
@@ -32,19 +33,12 @@ from .executors import executor_from
 from .learner import BCConfig
 from .methods import METHODS, PAPER_METHODS
 from .problems import DEFAULT_PROBLEM, PROBLEMS, ProblemPlugin, Profile
-from .registry import PluginError
 from .reproducibility import use_cross_cpu_blas
 from .samplers import SAMPLERS
 from .sampling import SamplingConfig
-from .space import InvalidConditions
 
-if typing.TYPE_CHECKING:
-    from .runner import JobFailed
+__all__ = ["from_arguments", "main", "parser", "run"]
 
-__all__ = ["from_arguments", "main", "parser"]
-
-EXIT_BAD_INPUT = 2
-EXIT_INTERNAL = 3
 _PROG = "sgda-spec experiment"
 
 
@@ -161,7 +155,8 @@ def parser(plugin: ProblemPlugin, name: str) -> argparse.ArgumentParser:
     add("--report-only", action="store_true",
         help="run nothing: report the seeds finished so far (e.g. while the run goes on)")  # fmt: skip
     add("--debug", action="store_true",
-        help="with a job's error, also print the traceback of the process that ran it")  # fmt: skip
+        help="with a job's bad-input error, also print the traceback of the process that ran it (an "
+             "internal error always prints it)")  # fmt: skip
     return out
 
 
@@ -176,7 +171,34 @@ def from_arguments(args: argparse.Namespace, plugin: ProblemPlugin) -> tuple[Pro
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
     max_draws = pick(args.test_max_draws, max(profile.test_max_draws, pick(args.test_episodes, 0)))
     sampling = {f.name: getattr(args, f"sampling_{f.name}") for f in dataclasses.fields(SamplingConfig)}
-    config = ExperimentConfig(
+    try:
+        config = _config(args, profile, methods, max_draws, sampling)
+    except ConfigError:
+        raise
+    except ValueError as exc:  # the options' own checks (BCConfig, SamplingConfig): the user's to fix
+        raise ConfigError(str(exc)) from None
+    problem = plugin.problem(args)
+    if args.run_dir is not None:
+        return problem, config, Path(args.run_dir)
+    from .runner import run_identity
+
+    # Without the seeds and methods: a run with more of them extends the directory of one with fewer.
+    identity = json.dumps(run_identity(problem, config), sort_keys=True)
+    digest = hashlib.sha256(identity.encode()).hexdigest()[:8]
+    return problem, config, Path("runs") / f"{plugin.run_name(args)}{'-quick' if args.quick else ''}-{digest}"
+
+
+def _config(
+    args: argparse.Namespace,
+    profile: Profile,
+    methods: tuple[str, ...],
+    max_draws: int,
+    sampling: dict[str, Any],
+) -> ExperimentConfig:
+    def pick(value: int | None, default: int) -> int:
+        return default if value is None else value
+
+    return ExperimentConfig(
         methods=methods,
         seeds=tuple(args.seeds),
         initial_episodes=pick(args.initial, profile.initial),
@@ -197,32 +219,6 @@ def from_arguments(args: argparse.Namespace, plugin: ProblemPlugin) -> tuple[Pro
         ),
         sampling=SamplingConfig(**sampling),
     )
-    problem = plugin.problem(args)
-    if args.run_dir is not None:
-        return problem, config, Path(args.run_dir)
-    from .runner import run_identity
-
-    # Without the seeds and methods: a run with more of them extends the directory of one with fewer.
-    identity = json.dumps(run_identity(problem, config), sort_keys=True)
-    digest = hashlib.sha256(identity.encode()).hexdigest()[:8]
-    return problem, config, Path("runs") / f"{plugin.run_name(args)}{'-quick' if args.quick else ''}-{digest}"
-
-
-def _fail(message: str) -> int:
-    print(f"{_PROG}: error: {message}", file=sys.stderr)
-    return EXIT_BAD_INPUT
-
-
-def _internal(exc: JobFailed, *, debug: bool) -> int:
-    """A job that raised what no input explains (a bug): its last line, the traceback with --debug."""
-    if debug:
-        print(exc.details, file=sys.stderr)
-    lines = [line for line in exc.details.strip().splitlines() if line.strip()]
-    last = lines[-1].strip() if lines else "no details"
-    print(f"{_PROG}: internal error in job {exc.key}: {last}\n"
-          "  please report this with the command line; --debug shows the traceback",
-          file=sys.stderr)  # fmt: skip
-    return EXIT_INTERNAL
 
 
 def _problem_name(argv: Sequence[str]) -> str:
@@ -232,14 +228,20 @@ def _problem_name(argv: Sequence[str]) -> str:
 
 
 def main(argv: Sequence[str]) -> int:
-    """Runs ``sgda-spec experiment ARGV``; returns the exit status (argparse's SystemExit passes)."""
+    """Runs ``sgda-spec experiment ARGV`` through ``sgda-spec``'s one ``main`` (which maps errors to
+    exit statuses: bad input 2, interruption 130, anything else 3); returns the exit status."""
+    from sgda_spec.cli import main as sgda_spec_main
+
+    return sgda_spec_main(["experiment", *argv])
+
+
+def run(argv: Sequence[str]) -> int:
+    """``sgda-spec experiment ARGV``'s work: returns 0, or raises (``SgdaError`` for bad input) for
+    ``sgda-spec``'s ``main`` to report; argparse's SystemExit passes."""
     # Before anything computes with torch: MKL reads it at the first matrix product.
     use_cross_cpu_blas()
     name = _problem_name(argv)
-    try:
-        plugin = PROBLEMS.get(name)
-    except PluginError as exc:
-        return _fail(str(exc))
+    plugin = PROBLEMS.get(name)
     args = parser(plugin, name).parse_args(list(argv))
     args.argv = list(argv)
     if args.list:
@@ -249,25 +251,12 @@ def main(argv: Sequence[str]) -> int:
 
 
 def _run(args: argparse.Namespace, plugin: ProblemPlugin) -> int:
-    from sgda_spec import SpecError
+    from .runner import JobError, run_experiment
 
-    from .runner import JobError, JobFailed, run_experiment
-
-    try:
-        problem, config, run_dir = from_arguments(args, plugin)
-        # Loading the spec here surfaces its errors (and bad --set names) before any work starts.
-        problem.specification()
-    except (ConfigError, InvalidConditions, ValueError) as exc:
-        return _fail(str(exc))
-    except SpecError as exc:
-        print(exc, file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except OSError as exc:
-        return _fail(f"{exc.filename or ''}: {exc.strerror or exc}".lstrip(": "))
-    try:
-        executor = executor_from(args, workers=args.workers)
-    except ConfigError as exc:
-        return _fail(str(exc))
+    problem, config, run_dir = from_arguments(args, plugin)
+    # Loading the spec here surfaces its errors (and bad --set names) before any work starts.
+    problem.specification()
+    executor = executor_from(args, workers=args.workers)
     print(f"run directory: {run_dir}", file=sys.stderr)
     try:
         results = run_experiment(
@@ -280,20 +269,16 @@ def _run(args: argparse.Namespace, plugin: ProblemPlugin) -> int:
             report_only=args.report_only,
             command=shlex.join([*_PROG.split(), *args.argv]),
         )
-    except ConfigError as exc:
-        return _fail(str(exc))
     except JobError as exc:
         if args.debug or os.environ.get("SGDA_SPEC_DEBUG"):
             print(exc.details, file=sys.stderr)
-        return _fail(f"job {exc.key}: {exc.message}")
-    except JobFailed as exc:
-        return _internal(exc, debug=args.debug or bool(os.environ.get("SGDA_SPEC_DEBUG")))
+        raise
     except KeyboardInterrupt:
         print(
             f"\ninterrupted; completed rounds are kept in {run_dir}: run the same command again to resume",
             file=sys.stderr,
         )
-        return 130
+        raise
     print(f"{results.summary()}\nreport: {run_dir / 'report' / 'report.md'}")
     if config.rounds == 0:
         print("--rounds 0: a reference run; only the initial learner was trained and evaluated.")

@@ -8,6 +8,7 @@ from typing import Any
 
 from . import store
 from .environment import Environment
+from .errors import SgdaError
 from .learner import BCConfig, Learner
 from .methods import METHODS, PAPER_METHODS
 from .outcomes import Specification
@@ -18,11 +19,12 @@ __all__ = ["INITIAL", "ConfigError", "ExperimentConfig", "JSONValue", "Problem"]
 INITIAL = "initial"
 """The learner trained on the initial data set alone: a reference every method starts from."""
 
+
 JSONValue = str | int | float | bool | None | list["JSONValue"] | dict[str, "JSONValue"]
 """A value JSON can hold: what a run directory stores."""
 
 
-class ConfigError(ValueError):
+class ConfigError(SgdaError):
     """A configuration that cannot run (unknown method, sizes that do not fit, a run directory that
     belongs to another configuration). Raised before any work starts."""
 

@@ -13,12 +13,14 @@ import importlib.metadata
 from collections.abc import Iterator
 from typing import Generic, TypeVar
 
+from .errors import SgdaError
+
 T = TypeVar("T")
 
 __all__ = ["PluginError", "Registry"]
 
 
-class PluginError(ValueError):
+class PluginError(SgdaError):
     """An unknown name, a name registered twice, or an entry point that cannot be loaded."""
 
 

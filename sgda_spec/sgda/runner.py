@@ -21,7 +21,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
-from sgda_spec.cli import EXIT_ERROR, EXIT_INTERNAL, EXIT_OK
+from sgda_spec.cli import exit_status
 from sgda_spec.files import TEMPORARY_MARK
 from sgda_spec.processes import sigterm_as_interrupt
 
@@ -29,6 +29,7 @@ from . import _pure, loop, report, store
 from ._pickling import unpicklable
 from ._sessions import user_error
 from .config import ConfigError, ExperimentConfig, JSONValue, Problem
+from .errors import SgdaError
 from .executors import LOCK, Event, Executor, LocalExecutor, Session
 from .loop import Arm, EvaluateLearner, InitialData, Job, JobKey, Planner, TestChunk
 from .methods import resolve
@@ -43,28 +44,38 @@ __all__ = ["FINGERPRINT_SUFFIX", "JobError", "JobFailed", "manifest", "run_exper
 _MANIFEST = "run.json"
 _MANIFEST_FORMAT = 1
 _INVOCATIONS = "invocations.json"
-EXIT_INTERRUPTED = 130
 
 
 class JobFailed(RuntimeError):
-    """A job raised; carries the job's key and its traceback as text."""
+    """A job raised what no input explains (a bug, a worker that died); carries the job's key and the
+    traceback of the process that ran it as text, also as the exception's note (so that the traceback
+    ``sgda-spec`` prints for an internal error shows where the job broke). ``str()`` is the job's key and
+    the traceback's last line."""
 
     def __init__(self, key: JobKey | str, details: str) -> None:
-        super().__init__(f"job {key} failed:\n{details}")
+        lines = [line for line in details.strip().splitlines() if line.strip()]
+        super().__init__(f"in job {key}: {lines[-1].strip() if lines else 'no details'}")
         self.key = key
         self.details = details
+        self.add_note(f"the traceback of the process that ran job {key}:\n{details.rstrip()}")
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.key, self.details))
 
 
-class JobError(JobFailed):
+class JobError(SgdaError):
     """A job stopped on bad input (a ``SpecError`` such as a ``TraceError``, a ``ConfigError``, invalid
     conditions): ``message`` is the error as the user should see it, ``details`` the traceback (for
     debugging only: the error is the user's to fix, not a bug)."""
 
     def __init__(self, key: JobKey | str, message: str, details: str) -> None:
-        RuntimeError.__init__(self, f"job {key}: {message}")
+        super().__init__(f"job {key}: {message}")
         self.key = key
         self.message = message
         self.details = details
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.key, self.message, self.details))
 
 
 def manifest(problem: Problem, config: ExperimentConfig) -> dict[str, JSONValue]:
@@ -367,15 +378,6 @@ def _handle(event: Event, running: dict[JobKey, Job], planner: Planner, display:
         display.end(job, counted=_counted(key))
 
 
-def _exit_status(error: BaseException | None) -> int:
-    """The status ``sgda-spec experiment`` exits with after a run that raised ``error`` (None: none)."""
-    if error is None:
-        return EXIT_OK
-    if isinstance(error, KeyboardInterrupt):
-        return EXIT_INTERRUPTED
-    return EXIT_ERROR if isinstance(error, ConfigError | OSError) else EXIT_INTERNAL
-
-
 class _InvocationRecord:
     """This invocation's entry in the run directory's invocations.json, kept up to date from its start
     (command, commit, the driver's fingerprint) through every job's end to its own end (exit status),
@@ -416,7 +418,7 @@ class _InvocationRecord:
             job_seconds={} if display is None else dict(display.durations),
             fingerprints=[] if display is None else list(display.fingerprints),
             ended=time.strftime("%Y-%m-%d %H:%M:%S") if ended else None,
-            exit_status=_exit_status(error) if ended else None,
+            exit_status=exit_status(error) if ended else None,
         )
         self._write()
 

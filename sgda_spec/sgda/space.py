@@ -9,10 +9,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import SgdaError
+
 Value = float | str
 
 
-class InvalidConditions(ValueError):
+class InvalidConditions(SgdaError):
     """A condition value outside its declared range, an unknown field or a missing one."""
 
 

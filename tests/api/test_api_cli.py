@@ -346,7 +346,10 @@ def test_internal_errors_ask_for_a_report(capsys: pytest.CaptureFixture[str],
     monkeypatch.delenv("SGDA_SPEC_DEBUG", raising=False)
     status, out, err = run(capsys, "check", SPEC)
     assert (status, out) == (3, "")
-    assert err.startswith("sgda-spec: internal error: RuntimeError: boom\n  please report this")
+    # The traceback first (where the bug is), then one line asking for a report.
+    assert err.startswith("Traceback (most recent call last):\n") and "in broken\n" in err
+    assert err.endswith("sgda-spec: internal error: RuntimeError: boom\n"
+                        "  please report this with the command line and its input files\n")
     monkeypatch.setenv("SGDA_SPEC_DEBUG", "1")
     with pytest.raises(RuntimeError, match="boom"):
         cli.main(["check", SPEC])

@@ -1,7 +1,8 @@
 """Errors of ``sgda-spec experiment`` a user can act on, exit 2: a ``TraceError`` raised in a worker
 process arrives as its message (the worker's traceback only with ``--debug``), a problem
 that cannot travel to the workers names the object and why; a bug in a job is an internal error
-(exit 3) quoting its last line."""
+(exit 3) printing the job's traceback and quoting its last line; so is a plugin's own ``ValueError``
+(only the ``SgdaError`` family, ``SpecError`` and unreadable files are bad input)."""
 
 from __future__ import annotations
 
@@ -42,6 +43,8 @@ class Plugin:
         pass
 
     def problem(self, args: argparse.Namespace) -> Problem:
+        if self.how == "value":
+            raise ValueError("the plugin's own check failed")
         good = toy.problem()
         if self.how == "trace":
             spec = functools.partial(spec_from_text, MISSING_SIGNAL, "<missing signal>")
@@ -68,12 +71,15 @@ def _failing(noise: float) -> _Failing:
     return _Failing(noise=noise)
 
 
+HOWS = ("trace", "local", "bug", "value")
+
+
 @pytest.fixture
 def broken() -> Iterator[None]:
-    for how in ("trace", "local", "bug"):
+    for how in HOWS:
         PROBLEMS.register(f"broken-{how}", Plugin(how))
     yield
-    for how in ("trace", "local", "bug"):
+    for how in HOWS:
         PROBLEMS.unregister(f"broken-{how}")
 
 
@@ -122,6 +128,23 @@ def test_a_bug_in_a_job_is_an_internal_error_quoting_its_last_line(
     status, lines = run("bug", tmp_path / "run", capsys)
     assert status == 3
     assert lines[-2:] == [
-        "sgda-spec experiment: internal error in job initial:0: RuntimeError: the simulator broke",
-        "  please report this with the command line; --debug shows the traceback",
+        "sgda-spec experiment: internal error: JobFailed: in job initial:0: RuntimeError: the simulator "
+        "broke",
+        "  please report this with the command line and its input files",
+    ]
+    # The traceback, the worker's included (the exception's note), comes before those two lines.
+    assert "Traceback (most recent call last):" in lines
+    assert "the traceback of the process that ran job initial:0:" in lines
+    assert any("in rollout_batch" in line for line in lines)
+
+
+def test_a_plugins_own_value_error_is_an_internal_error_not_bad_input(
+    broken: None, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    status, lines = run("value", tmp_path / "run", capsys)
+    assert status == 3
+    assert lines[0] == "Traceback (most recent call last):"
+    assert lines[-2:] == [
+        "sgda-spec experiment: internal error: ValueError: the plugin's own check failed",
+        "  please report this with the command line and its input files",
     ]

@@ -407,8 +407,7 @@ def test_the_dagger_options_are_named_in_help_and_bad_values_are_one_line_and_ex
 ) -> None:
     from sgda_spec.sgda import cli
 
-    with pytest.raises(SystemExit):
-        cli.main(["--problem", "toy", "--help"])
+    assert cli.main(["--problem", "toy", "--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())
     assert "--dagger-labels {all,recoverable}" in text and "--gate-target {nearest,typical}" in text
     assert "read by DAgger, SGDA x DAgger, SGDA gated)" in text
