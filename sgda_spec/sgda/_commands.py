@@ -66,6 +66,7 @@ def configure_report(parser: argparse.ArgumentParser) -> Callable[[argparse.Name
 
 def _report(args: argparse.Namespace) -> int:
     from . import store
+    from .layout import RunLayout
     from .merge import merge_paths
     from .report import markdown, write_results
 
@@ -80,7 +81,7 @@ def _report(args: argparse.Namespace) -> int:
             sys.stdout.write(markdown(results))
         return 0
     write_results(results, args.out)
-    print(f"{results.summary()}\nreport: {args.out / 'report.md'}")
+    print(f"{results.summary()}\nreport: {args.out / RunLayout.REPORT}")
     return 0
 
 
@@ -99,8 +100,9 @@ def configure_export_minari(parser: argparse.ArgumentParser) -> Callable[[argpar
 
 def _export_minari(args: argparse.Namespace) -> int:
     from .export import export_minari
+    from .layout import RunLayout
 
-    out = args.out if args.out is not None else args.run / "minari"
+    out = args.out if args.out is not None else RunLayout(args.run).minari
     exported = export_minari(args.run, out, name=args.name)
     for dataset in exported.ids:
         print(dataset)

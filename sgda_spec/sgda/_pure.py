@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from . import loop, store
-from .loop import Arm, EvaluateLearner, InitialData, JobKey, TestAssemble, TestChunk
+from .loop import Job
 from .progress import SILENT, JobReporter
 
 __all__ = ["Outputs", "apply", "job_inputs", "run_pure"]
@@ -52,27 +52,11 @@ def _files_under(root: Path, relative: Iterable[Path]) -> dict[str, bytes]:
     return found
 
 
-def _relative_inputs(ctx: loop._Context, key: JobKey, args: tuple[Any, ...]) -> list[Path]:
-    root = ctx.path
-    test = loop._test_dir(ctx).relative_to(root)
-    if isinstance(key, TestChunk | InitialData):
-        return []
-    if isinstance(key, TestAssemble):
-        chunks: int = args[1]
-        return [loop._chunk_paths(ctx, i)[k].relative_to(root) for i in range(chunks) for k in (0, 1)]
-    if isinstance(key, Arm):
-        # The initial step, and the method's rounds done so far (an arm resumes after the last one).
-        return [loop._initial_dir(ctx, key.seed).relative_to(root), Path(f"seed{key.seed}") / key.method]
-    if isinstance(key, EvaluateLearner):
-        model_dir = loop._model_path(ctx, key.seed, key.learner).parent.relative_to(root)
-        return [model_dir, test / "testset.json", test / "testset.npz"]
-    raise TypeError(f"no inputs known for job {key}")
-
-
-def job_inputs(ctx: loop._Context, key: JobKey, args: tuple[Any, ...]) -> dict[str, bytes]:
-    """The run-directory files job ``key`` reads, as they are on disk (their checksums included: the
-    job verifies them as it would in the run directory itself)."""
-    return _files_under(ctx.path, _relative_inputs(ctx, key, args))
+def job_inputs(job: Job) -> dict[str, bytes]:
+    """The run-directory files ``job`` reads (``job.inputs``, which the planner declares), as they are on
+    disk (their checksums included: the job verifies them as it would in the run directory itself)."""
+    ctx: loop._Context = job.args[0]
+    return _files_under(ctx.path, job.inputs)
 
 
 def run_pure(function: Callable[..., None], args: tuple[Any, ...], inputs: Mapping[str, bytes], *,

@@ -123,7 +123,7 @@ class _Session:
         self.checked = time.monotonic()
 
     def submit(self, job: Job) -> None:
-        inputs = job_inputs(job.args[0], job.key, job.args)
+        inputs = job_inputs(job)
         ref = self.remote.options(name=str(job.key)).remote(job.function, job.args, inputs, self.mailbox,
                                                             job.key)
         self.refs[ref] = job.key

@@ -30,6 +30,7 @@ from sgda_spec.ray_support import add_executor_arguments
 
 from .config import ConfigError, ExperimentConfig, Problem
 from .executors import executor_from
+from .layout import RunLayout
 from .learner import BCConfig
 from .methods import METHODS, PAPER_METHODS
 from .problems import DEFAULT_PROBLEM, PROBLEMS, ProblemPlugin, Profile
@@ -279,7 +280,7 @@ def _run(args: argparse.Namespace, plugin: ProblemPlugin) -> int:
             file=sys.stderr,
         )
         raise
-    print(f"{results.summary()}\nreport: {run_dir / 'report' / 'report.md'}")
+    print(f"{results.summary()}\nreport: {RunLayout(run_dir).report / RunLayout.REPORT}")
     if config.rounds == 0:
         print("--rounds 0: a reference run; only the initial learner was trained and evaluated.")
     if args.quick:

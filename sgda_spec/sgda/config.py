@@ -9,15 +9,13 @@ from typing import Any
 from . import store
 from .environment import Environment
 from .errors import SgdaError
+from .layout import INITIAL
 from .learner import BCConfig, Learner
 from .methods import METHODS, PAPER_METHODS
 from .outcomes import Specification
 from .sampling import SamplingConfig
 
 __all__ = ["INITIAL", "ConfigError", "ExperimentConfig", "JSONValue", "Problem"]
-
-INITIAL = "initial"
-"""The learner trained on the initial data set alone: a reference every method starts from."""
 
 
 JSONValue = str | int | float | bool | None | list["JSONValue"] | dict[str, "JSONValue"]

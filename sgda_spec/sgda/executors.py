@@ -38,11 +38,11 @@ from sgda_spec.processes import Worker
 from . import store
 from ._sessions import Event, ExecutorError, user_error
 from .config import ConfigError
+from .layout import RunLayout
 from .loop import Job, JobKey
 from .reproducibility import fingerprint
 
 __all__ = [
-    "LOCK",
     "Event",
     "Executor",
     "ExecutorError",
@@ -51,9 +51,6 @@ __all__ = [
     "Session",
     "executor_from",
 ]
-
-LOCK = ".lock"
-"""The run directory's lock file; it holds the token of the run that holds the lock."""
 
 class Session(Protocol):
     """An executor's workers during one run."""
@@ -190,7 +187,7 @@ class LocalExecutor:
 
     @contextlib.contextmanager
     def session(self, run_dir: Path) -> Iterator[Session]:
-        lock_file = run_dir / LOCK
+        lock_file = RunLayout(run_dir).lock
         token = store.read_regular(lock_file, limit=store.MAX_JSON_BYTES).decode(errors="replace")
         pool = _Pool(self.workers, (str(lock_file), token))
         clean = False

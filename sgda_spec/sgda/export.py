@@ -32,7 +32,7 @@ import numpy as np
 
 from . import store
 from .config import INITIAL, ConfigError, ExperimentConfig
-from .loop import initial_dir, round_dir
+from .layout import RunLayout
 from .results import RoundState
 from .runner import _stored_manifest
 
@@ -52,12 +52,13 @@ class Exported:
 
 def _checkpoints(root: Path, config: ExperimentConfig) -> Iterator[tuple[str, Path]]:
     """(the dataset's name within the run, the checkpoint) of every complete step, in the run's order."""
+    layout = RunLayout(root)
     for seed in config.seeds:
-        if store.complete(initial_dir(root, seed)):
-            yield f"seed{seed}-{INITIAL}", initial_dir(root, seed)
+        if store.complete(layout.initial(seed)):
+            yield f"seed{seed}-{INITIAL}", layout.initial(seed)
         for method in config.arms:
             for r in range(config.rounds):
-                path = round_dir(root, seed, method, r)
+                path = layout.round(seed, method, r)
                 if store.complete(path):
                     yield f"seed{seed}-{method}-round{r}", path
 
@@ -113,7 +114,7 @@ def export_minari(
     root = Path(run_dir)
     found = _stored_manifest(root)
     if found is None:
-        raise ConfigError(f"{root}: no run here (no run.json)")
+        raise ConfigError(f"{root}: no run here (no {RunLayout(root).manifest.name})")
     config = ExperimentConfig.from_json(found["config"])
     prefix = _NAME.sub("-", name or root.resolve().name).strip("-") or "run"
     ids, skipped = [], 0
@@ -123,8 +124,8 @@ def export_minari(
             dataset = f"{prefix}/{label}-v0"
             if (target / dataset).exists():
                 raise ConfigError(f"{target / dataset} exists: remove it, or export to another --out")
-            data = store.read_arrays(path / "data.npz")
-            state = RoundState.from_json(store.read_json(path / "state.json"))
+            data = store.read_arrays(path / RunLayout.DATA)
+            state = RoundState.from_json(store.read_json(path / RunLayout.STATE))
             buffers, left = _buffers(data, state)
             skipped += left
             if not buffers:

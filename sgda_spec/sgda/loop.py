@@ -24,6 +24,7 @@ from . import store
 from ._seeds import derive_seed, episode_seeds, generator
 from .config import INITIAL, ConfigError, ExperimentConfig, Problem
 from .environment import Driver, Environment, Expert, Shadowed, Trajectory, rollouts
+from .layout import RunLayout
 from .learner import LearnedPolicy, Learner, MLPLearner
 from .methods import Choice, Demonstrated, Method, Previous, Round, streams_of
 from .metrics import dtw_distances, l1_loss, outcome_matching
@@ -48,9 +49,8 @@ __all__ = [
     "derive_seed",
     "episode_seeds",
     "generator",
-    "initial_dir",
+    "job_inputs",
     "round_compositions",
-    "round_dir",
     "test_selection",
 ]
 
@@ -69,50 +69,10 @@ class _Context:
     def path(self) -> Path:
         return Path(self.root)
 
-
-# ---------------------------------------------------------------------------------------------------
-# Paths
-
-
-def initial_dir(root: Path, seed: int) -> Path:
-    """The checkpoint of a seed's initial data set and learner in the run directory ``root``."""
-    return root / f"seed{seed}" / INITIAL
-
-
-def round_dir(root: Path, seed: int, method: str, r: int) -> Path:
-    """The checkpoint of round ``r`` (from 0) of ``method`` for ``seed`` in the run directory ``root``."""
-    return root / f"seed{seed}" / method / f"round{r}"
-
-
-def _seed_dir(ctx: _Context, seed: int) -> Path:
-    return ctx.path / f"seed{seed}"
-
-
-def _initial_dir(ctx: _Context, seed: int) -> Path:
-    return initial_dir(ctx.path, seed)
-
-
-def _round_dir(ctx: _Context, seed: int, method: str, r: int) -> Path:
-    return round_dir(ctx.path, seed, method, r)
-
-
-def _eval_path(ctx: _Context, seed: int, learner: str) -> Path:
-    return _seed_dir(ctx, seed) / learner / "eval.json"
-
-
-def _test_dir(ctx: _Context) -> Path:
-    return ctx.path / "test"
-
-
-def _chunk_paths(ctx: _Context, index: int) -> tuple[Path, Path]:
-    base = _test_dir(ctx) / f"chunk{index:04d}"
-    return base.with_suffix(".npz"), base.with_suffix(".json")
-
-
-def _model_path(ctx: _Context, seed: int, learner: str) -> Path:
-    if learner == INITIAL or ctx.config.rounds == 0:
-        return _initial_dir(ctx, seed) / "model.pt"
-    return _round_dir(ctx, seed, learner, ctx.config.rounds - 1) / "model.pt"
+    @property
+    def layout(self) -> RunLayout:
+        """Where every file of the run directory lives (the jobs build no path themselves)."""
+        return RunLayout(self.root)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -222,9 +182,9 @@ def _state(**fields: object) -> RoundState:
 
 def _write_round(path: Path, data: dict[str, np.ndarray], policy: LearnedPolicy, state: RoundState) -> None:
     with store.checkpoint(path) as tmp:
-        store.write_arrays(tmp / "data.npz", data)
-        store.write_bytes(tmp / "model.pt", policy.to_bytes())
-        store.write_json(tmp / "state.json", state.to_json())
+        store.write_arrays(tmp / RunLayout.DATA, data)
+        store.write_bytes(tmp / RunLayout.MODEL, policy.to_bytes())
+        store.write_json(tmp / RunLayout.STATE, state.to_json())
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -254,7 +214,7 @@ def job_initial(ctx: _Context, seed: int, *, reporter: JobReporter) -> None:
         expert_steps=int(data["lengths"].sum()),
         expert_robustness=outcomes.always,
     )
-    _write_round(_initial_dir(ctx, seed), data, policy, state)
+    _write_round(ctx.layout.initial(seed), data, policy, state)
 
 
 def _pool_fields(pool: Any, index: np.ndarray | None, n_cells: int) -> dict[str, object]:
@@ -322,7 +282,7 @@ def _arm_round(
         expert_steps=int(new_data["lengths"].sum()),
         **(_shadow_fields(choice, demos) if shadowed else {"expert_robustness": expert.always}),
     )
-    _write_round(_round_dir(ctx, r.seed, method.name, r.index), new_data, new_policy, state)
+    _write_round(ctx.layout.round(r.seed, method.name, r.index), new_data, new_policy, state)
     pool_text = f"learner cells of the pool {state.pool_composition}, " if state.pool is not None else ""
     cells_text = (
         f"cells of the shadowed episodes {state.composition}, {state.expert_steps} labelled steps"
@@ -351,16 +311,16 @@ def _demonstrated(
 def job_arm(ctx: _Context, seed: int, method: Method, *, reporter: JobReporter) -> None:
     """All aggregation rounds of one method, resuming after the last completed round."""
     env, spec = ctx.problem.environment(), ctx.problem.specification()
-    initial = _initial_dir(ctx, seed)
-    data = [store.read_arrays(initial / "data.npz")]
-    policy = _load_policy(ctx, initial / "model.pt")
-    first = RoundState.from_json(store.read_json(initial / "state.json"))
+    initial = ctx.layout.initial(seed)
+    data = [store.read_arrays(initial / RunLayout.DATA)]
+    policy = _load_policy(ctx, initial / RunLayout.MODEL)
+    first = RoundState.from_json(store.read_json(initial / RunLayout.STATE))
     shown, shown_cells = list(first.conditions), list(first.expert_cells)
     shown_robustness = first.expert_robustness
     previous: Previous | None = None
     config = ctx.config
     for index in range(config.rounds):
-        path = _round_dir(ctx, seed, method.name, index)
+        path = ctx.layout.round(seed, method.name, index)
         if not store.complete(path):
             r = Round(
                 method=method.name,
@@ -380,9 +340,9 @@ def job_arm(ctx: _Context, seed: int, method: Method, *, reporter: JobReporter) 
                 demonstrated=_demonstrated(shown, shown_cells, shown_robustness),
             )
             _arm_round(ctx, env, spec, method, r, data)
-        state = RoundState.from_json(store.read_json(path / "state.json"))
-        data.append(store.read_arrays(path / "data.npz"))
-        policy = _load_policy(ctx, path / "model.pt")
+        state = RoundState.from_json(store.read_json(path / RunLayout.STATE))
+        data.append(store.read_arrays(path / RunLayout.DATA))
+        policy = _load_policy(ctx, path / RunLayout.MODEL)
         if state.beta is None:  # the expert drove this round's episodes itself
             shown += state.conditions
             shown_cells += state.expert_cells
@@ -413,10 +373,10 @@ def round_compositions(
 ) -> dict[str, dict[str, list[RoundComposition]]]:
     """The training composition of every learner of ``config`` in the run directory ``root``, per seed
     (as text) and round, from the rounds' state files (``initial``: each seed's initial data set)."""
-    ctx = _Context(problem, config, str(root))
+    layout = RunLayout(root)
 
     def composition(path: Path) -> RoundComposition:
-        state = RoundState.from_json(store.read_json(path / "state.json"))
+        state = RoundState.from_json(store.read_json(path / RunLayout.STATE))
         cells = state.learner_cells
         aimed = _aimed(state.pool or [])
         return RoundComposition(
@@ -430,12 +390,11 @@ def round_compositions(
 
     out: dict[str, dict[str, list[RoundComposition]]] = {}
     for learner in config.learners:
-        out[learner] = {
-            str(seed): [composition(_initial_dir(ctx, seed))]
-            if learner == INITIAL
-            else [composition(_round_dir(ctx, seed, learner, r)) for r in range(config.rounds)]
-            for seed in config.seeds
-        }
+        per_seed: dict[str, list[RoundComposition]] = {}
+        for seed in config.seeds:
+            paths = layout.checkpoints(seed, learner, config.rounds)
+            per_seed[str(seed)] = [composition(p) for p in (paths if learner == INITIAL else paths[1:])]
+        out[learner] = per_seed
     return out
 
 
@@ -452,7 +411,7 @@ def job_test_chunk(ctx: _Context, index: int, *, reporter: JobReporter) -> None:
     reporter.progress(f"{len(conditions)} expert episodes")
     episodes = timer.run("expert episodes", lambda: rollouts(env, Expert.REFERENCE, conditions, seeds))
     outcomes = timer.run("classification", lambda: classify(spec, episodes))
-    arrays, summary = _chunk_paths(ctx, index)
+    arrays, summary = ctx.layout.chunk(index)
     arrays.parent.mkdir(exist_ok=True)
     store.write_arrays(arrays, store.pack_episodes(episodes, paths=True) | {"cells": outcomes.cells})
     store.write_json(
@@ -482,7 +441,7 @@ def job_test_assemble(ctx: _Context, chunks: int, *, reporter: JobReporter) -> N
     """The test set from the first ``chunks`` chunks; frees the chunks' episode payloads afterwards."""
     spec = ctx.problem.specification()
     n_cells = cell_count(spec)
-    summaries = [store.read_json(_chunk_paths(ctx, i)[1]) for i in range(chunks)]
+    summaries = [store.read_json(ctx.layout.chunk(i)[1]) for i in range(chunks)]
     cells = np.concatenate([np.array(s["cells"], dtype=np.int64) for s in summaries])
     index = test_selection(
         cells, size=ctx.config.test_episodes, min_per_cell=ctx.config.test_min_per_cell, n_cells=n_cells
@@ -493,7 +452,7 @@ def job_test_assemble(ctx: _Context, chunks: int, *, reporter: JobReporter) -> N
         wanted = [j - i * per_chunk for j in index if i * per_chunk <= j < (i + 1) * per_chunk]
         if not wanted:
             continue
-        arrays = store.read_arrays(_chunk_paths(ctx, i)[0])
+        arrays = store.read_arrays(ctx.layout.chunk(i)[0])
         obs = store.split_rows(arrays["observations"], arrays["lengths"])
         act = store.split_rows(arrays["actions"], arrays["lengths"])
         pth = store.split_rows(arrays["paths"], arrays["lengths"])
@@ -507,8 +466,9 @@ def job_test_assemble(ctx: _Context, chunks: int, *, reporter: JobReporter) -> N
     all_counts = np.bincount(cells, minlength=n_cells)
     test_cells = cells[index]
     counts = np.bincount(test_cells, minlength=n_cells)
+    test_arrays, test_summary = ctx.layout.test_set
     store.write_arrays(
-        _test_dir(ctx) / "testset.npz",
+        test_arrays,
         {
             "observations": np.concatenate(observations),
             "actions": np.concatenate(actions),
@@ -518,7 +478,7 @@ def job_test_assemble(ctx: _Context, chunks: int, *, reporter: JobReporter) -> N
         },
     )
     store.write_json(
-        _test_dir(ctx) / "testset.json",
+        test_summary,
         {
             "conditions": conditions,
             "seeds": seeds,
@@ -530,7 +490,7 @@ def job_test_assemble(ctx: _Context, chunks: int, *, reporter: JobReporter) -> N
             "unreached_cells": [c for c in range(n_cells) if all_counts[c] == 0],
         },
     )
-    for payload in _test_dir(ctx).glob("chunk*.npz"):
+    for payload in ctx.layout.chunk_payloads():
         store.remove(payload)
 
 
@@ -542,9 +502,10 @@ def job_evaluate(ctx: _Context, seed: int, learner: str, *, reporter: JobReporte
     env, spec = ctx.problem.environment(), ctx.problem.specification()
     n_cells = cell_count(spec)
     timer = _Timer()
-    policy = _load_policy(ctx, _model_path(ctx, seed, learner))
-    meta = store.read_json(_test_dir(ctx) / "testset.json")
-    arrays = store.read_arrays(_test_dir(ctx) / "testset.npz")
+    policy = _load_policy(ctx, ctx.layout.trained(seed, learner, ctx.config.rounds) / RunLayout.MODEL)
+    test_arrays, test_summary = ctx.layout.test_set
+    meta = store.read_json(test_summary)
+    arrays = store.read_arrays(test_arrays)
     reporter.progress(f"evaluating on {len(meta['seeds'])} test episodes")
     episodes = timer.run("learner episodes", lambda: rollouts(env, policy, meta["conditions"], meta["seeds"]))
     outcomes = timer.run("classification", lambda: classify(spec, episodes))
@@ -574,7 +535,7 @@ def job_evaluate(ctx: _Context, seed: int, learner: str, *, reporter: JobReporte
             }
         )
     )
-    store.write_json(_eval_path(ctx, seed, learner), result.to_json())
+    store.write_json(ctx.layout.evaluation(seed, learner), result.to_json())
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -642,12 +603,30 @@ class Job:
     priority: tuple[int, int, int]
     function: Callable[..., None]
     args: tuple[Any, ...]
+    inputs: tuple[Path, ...] = ()
+    """The run-directory files and directories the job reads, relative to the run directory (what a
+    pure task receives: see ``_pure``); from :func:`job_inputs`."""
 
     @property
     def counted(self) -> bool:
         """Whether the job counts in the run's progress (test-set chunks are too many and too
         variable in number to count)."""
         return not isinstance(self.key, TestChunk)
+
+
+def job_inputs(layout: RunLayout, key: JobKey, *, rounds: int, chunks: int = 0) -> tuple[Path, ...]:
+    """What job ``key`` of a run of ``rounds`` rounds reads (the test set's assembly: its first ``chunks``
+    chunks), relative to the run directory."""
+    if isinstance(key, TestChunk | InitialData):
+        found: list[Path] = []
+    elif isinstance(key, TestAssemble):
+        found = [path for i in range(chunks) for path in layout.chunk(i)]
+    elif isinstance(key, Arm):
+        # The initial step, and the method's rounds done so far (an arm resumes after the last one).
+        found = [layout.initial(key.seed), layout.learner(key.seed, key.method)]
+    else:
+        found = [layout.trained(key.seed, key.learner, rounds), *layout.test_set]
+    return tuple(layout.relative(path) for path in found)
 
 
 class Planner:
@@ -661,26 +640,31 @@ class Planner:
         self.max_chunks = math.ceil(config.test_max_draws / config.test_chunk)
         self.started: set[JobKey] = set()
         self.done: set[JobKey] = set()
-        test = _test_dir(ctx)
+        layout = ctx.layout
         # The chunks' summaries too: the report reads their timings.
-        self.test_done = store.complete(
-            test / "testset.json", test / "testset.npz", *test.glob("chunk*.json")
-        )
+        self.test_done = store.complete(*layout.test_set, *layout.chunk_summaries())
         self.chunk_cells: dict[int, np.ndarray] = {}
         if not self.test_done:
             for i in range(self.max_chunks):
-                summary = _chunk_paths(ctx, i)[1]
-                if store.complete(_chunk_paths(ctx, i)[0], summary):
+                payload, summary = layout.chunk(i)
+                if store.complete(payload, summary):
                     self.chunk_cells[i] = np.array(store.read_json(summary)["cells"], dtype=np.int64)
         for seed in config.seeds:
-            if store.complete(_initial_dir(ctx, seed)):
+            if store.complete(layout.initial(seed)):
                 self.done.add(InitialData(seed))
             for method in config.arms:
-                if all(store.complete(_round_dir(ctx, seed, method, r)) for r in range(config.rounds)):
+                if all(store.complete(layout.round(seed, method, r)) for r in range(config.rounds)):
                     self.done.add(Arm(seed, method))
             for learner in config.learners:
-                if store.complete(_eval_path(ctx, seed, learner)):
+                if store.complete(layout.evaluation(seed, learner)):
                     self.done.add(EvaluateLearner(seed, learner))
+
+    def _job(
+        self, key: JobKey, priority: tuple[int, int, int], function: Callable[..., None], *args: Any
+    ) -> Job:
+        chunks = args[0] if isinstance(key, TestAssemble) else 0
+        inputs = job_inputs(self.ctx.layout, key, rounds=self.ctx.config.rounds, chunks=chunks)
+        return Job(key, priority, function, (self.ctx, *args), inputs)
 
     def _prefix(self) -> int:
         n = 0
@@ -696,12 +680,12 @@ class Planner:
             np.concatenate([self.chunk_cells[i] for i in range(prefix)]) if prefix else np.zeros(0, np.int64)
         )
         if prefix and _test_complete(cells, self.ctx.config, self.n_cells):
-            return [Job(TestAssemble(), (0, 1, -1), job_test_assemble, (self.ctx, prefix))]
+            return [self._job(TestAssemble(), (0, 1, -1), job_test_assemble, prefix)]
         needed = max(
             math.ceil(self.ctx.config.test_episodes / self.ctx.config.test_chunk), prefix + self.lookahead
         )
         return [
-            Job(TestChunk(i), (0, 1, i), job_test_chunk, (self.ctx, i))
+            self._job(TestChunk(i), (0, 1, i), job_test_chunk, i)
             for i in range(min(needed, self.max_chunks))
             if i not in self.chunk_cells and TestChunk(i) not in self.started
         ]
@@ -711,18 +695,18 @@ class Planner:
         jobs = self._test_jobs()
         for s, seed in enumerate(config.seeds):
             if InitialData(seed) not in self.done:
-                jobs.append(Job(InitialData(seed), (s, 0, 0), job_initial, (self.ctx, seed)))
+                jobs.append(self._job(InitialData(seed), (s, 0, 0), job_initial, seed))
                 continue
             for name in config.arms:
                 method = self.ctx.methods[name]
                 if Arm(seed, name) not in self.done:
-                    jobs.append(Job(Arm(seed, name), (s, 2, -method.cost), job_arm, (self.ctx, seed, method)))
+                    jobs.append(self._job(Arm(seed, name), (s, 2, -method.cost), job_arm, seed, method))
             if not self.test_done:
                 continue
             for j, learner in enumerate(config.learners):
                 key = EvaluateLearner(seed, learner)
                 if key not in self.done and (learner == INITIAL or Arm(seed, learner) in self.done):
-                    jobs.append(Job(key, (s, 3, j), job_evaluate, (self.ctx, seed, learner)))
+                    jobs.append(self._job(key, (s, 3, j), job_evaluate, seed, learner))
         return sorted((j for j in jobs if j.key not in self.started), key=lambda j: j.priority)
 
     def start(self, job: Job) -> None:
@@ -733,7 +717,7 @@ class Planner:
         if isinstance(job.key, TestChunk):
             i = job.key.index
             self.chunk_cells[i] = np.array(
-                store.read_json(_chunk_paths(self.ctx, i)[1])["cells"], dtype=np.int64
+                store.read_json(self.ctx.layout.chunk(i)[1])["cells"], dtype=np.int64
             )
         elif isinstance(job.key, TestAssemble):
             self.test_done = True

@@ -44,6 +44,7 @@ import numpy as np
 from . import store
 from ._statistics import statistics
 from .config import INITIAL, ConfigError
+from .layout import RunLayout
 from .report import _comparisons
 from .reproducibility import TRAINED_FIELDS, TRAINED_RTOL, Difference, differences, fingerprint_differences
 from .results import MethodResults, Results, RoundComposition, SeedResult
@@ -59,8 +60,9 @@ class MergeError(ConfigError):
 def results_file(path: Path) -> Path:
     """The results.json a path names: the file itself, or a run directory's report/results.json."""
     if path.is_dir():
-        inside = path / "report" / "results.json"
-        return inside if inside.exists() or not (path / "results.json").exists() else path / "results.json"
+        inside = RunLayout(path).report / RunLayout.RESULTS
+        alone = path / RunLayout.RESULTS  # a report directory (sgda-spec report --out)
+        return inside if inside.exists() or not alone.exists() else alone
     return path
 
 

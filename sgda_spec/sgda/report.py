@@ -24,6 +24,7 @@ from ._mechanism import mechanism_lines, summed
 from ._notation import cell_key, row_order
 from ._statistics import PROPOSED, Tested, cell_error_lines, comparison_lines, statistics
 from .config import INITIAL, ExperimentConfig, JSONValue, Problem
+from .layout import RunLayout
 from .loop import round_compositions
 from .methods import METHODS
 from .outcomes import Specification, cell_count
@@ -134,8 +135,9 @@ def _learner(
     queries: dict[str, int] = {}
     confusion = np.zeros((n_cells, n_cells), dtype=np.int64)
     read: list[Path] = []
+    layout = RunLayout(root)
     for seed in config.seeds:
-        path = root / f"seed{seed}" / learner / "eval.json"
+        path = layout.evaluation(seed, learner)
         evaluation = Evaluation.from_json(store.read_json(path))
         read.append(path)
         confusion += np.array(evaluation.confusion, dtype=np.int64)
@@ -150,12 +152,8 @@ def _learner(
             cell_macro=_mean([rates[c] for c in present]),
             rare_macro=_mean([rates[c] for c in rare]),
         )
-        states = [root / f"seed{seed}" / INITIAL / "state.json"]
-        if learner != INITIAL:
-            states += [
-                root / f"seed{seed}" / learner / f"round{r}" / "state.json" for r in range(config.rounds)
-            ]
-            read.extend(states[1:])
+        states = [path / RunLayout.STATE for path in layout.checkpoints(seed, learner, config.rounds)]
+        read.extend(states[1:])
         data = [RoundState.from_json(store.read_json(p)) for p in states]
         composition[str(seed)] = [int(x) for x in np.sum([d.composition for d in data], axis=0)]
         queries[str(seed)] = int(sum(d.expert_queries for d in data))
@@ -209,16 +207,17 @@ def collect(root: Path, problem: Problem, config: ExperimentConfig, spec: Specif
     """The results of the seeds ``config.seeds`` from the run directory ``root`` (no timings of the
     invocation: :func:`write_report` adds them)."""
     n_cells = cell_count(spec)
-    test = store.read_json(root / "test" / "testset.json")
+    layout = RunLayout(root)
+    test = store.read_json(layout.test_set[1])
     present = [c for c in range(n_cells) if test["counts"][c] > 0]
     rare = rare_cells(test["draw_counts"], test["counts"])
     methods: dict[str, MethodResults] = {}
     episodes: dict[str, dict[str, str]] = {}
-    state_files: list[Path] = sorted((root / "test").glob("chunk*.json"))
+    state_files: list[Path] = layout.chunk_summaries()
     for learner in config.learners:
         methods[learner], episodes[learner], read = _learner(root, learner, config, present, rare, n_cells)
         state_files += read
-    state_files += [root / f"seed{seed}" / INITIAL / "state.json" for seed in config.seeds]
+    state_files += [layout.initial(seed) / RunLayout.STATE for seed in config.seeds]
     identity = json.dumps({k: test[k] for k in ("conditions", "seeds", "cells")}, sort_keys=True)
     results = Results(
         problem=store.to_jsonable(problem.description),
@@ -604,7 +603,7 @@ def write_report(
     ``job_seconds`` describe the last invocation (jobs it did not have to run are absent). With
     ``configured_seeds``, ``config.seeds`` is the subset evaluated so far of an unfinished run;
     ``changed_since`` names the fingerprints that differ now from the run's (report only)."""
-    invocations = root / "invocations.json"
+    invocations = RunLayout(root).invocations
     results = dataclasses.replace(
         collect(root, problem, config, spec),
         wall_seconds=wall_seconds,
@@ -618,13 +617,13 @@ def write_report(
     )
     fingerprints, commits = provenance(results.invocations)
     results = dataclasses.replace(results, fingerprints=fingerprints, commits=commits)
-    write_results(results, root / "report")
+    write_results(results, RunLayout(root).report)
     return results
 
 
 def write_results(results: Results, directory: Path) -> None:
     """results.json (with its SHA-256 sidecar), report.md and the plots, into ``directory``."""
     directory.mkdir(parents=True, exist_ok=True)
-    store.write_json(directory / "results.json", results.to_json())
-    store.write_bytes(directory / "report.md", markdown(results).encode())
+    store.write_json(directory / RunLayout.RESULTS, results.to_json())
+    store.write_bytes(directory / RunLayout.REPORT, markdown(results).encode())
     plots.plots(results, directory)

@@ -30,7 +30,8 @@ from ._pickling import unpicklable
 from ._sessions import user_error
 from .config import ConfigError, ExperimentConfig, JSONValue, Problem
 from .errors import SgdaError
-from .executors import LOCK, Event, Executor, LocalExecutor, Session
+from .executors import Event, Executor, LocalExecutor, Session
+from .layout import RunLayout
 from .loop import Arm, EvaluateLearner, InitialData, Job, JobKey, Planner, TestChunk
 from .methods import resolve
 from .outcomes import Specification, cell_count
@@ -41,9 +42,7 @@ from .results import Invocation, Results
 
 __all__ = ["FINGERPRINT_SUFFIX", "JobError", "JobFailed", "manifest", "run_experiment", "run_identity"]
 
-_MANIFEST = "run.json"
 _MANIFEST_FORMAT = 1
-_INVOCATIONS = "invocations.json"
 
 
 class JobFailed(RuntimeError):
@@ -153,19 +152,20 @@ def _refused(exc: store.UnsafeEntry) -> ConfigError:
     return ConfigError(f"{exc.filename} {exc.reason}: remove it, or choose another run directory")
 
 
-def _leftover(name: str) -> bool:
+def _leftover(layout: RunLayout, name: str) -> bool:
     """Whether an entry of a directory with no manifest is what a run killed at its very start leaves:
     the lock, a temporary file, the manifest's checksum written before the manifest."""
-    return name in (LOCK, _MANIFEST + store.CHECKSUM_SUFFIX) or TEMPORARY_MARK in name
+    return layout.is_lock_or_manifest_sidecar(name, store.CHECKSUM_SUFFIX) or TEMPORARY_MARK in name
 
 
 def _stored_manifest(run_dir: Path) -> dict[str, Any] | None:
     """The manifest of the run in ``run_dir``, or None if there is none (an absent or empty directory)."""
-    path = run_dir / _MANIFEST
+    layout = RunLayout(run_dir)
+    path = layout.manifest
     if not os.path.lexists(path):
-        if run_dir.exists() and not all(_leftover(entry.name) for entry in run_dir.iterdir()):
+        if run_dir.exists() and not all(_leftover(layout, entry.name) for entry in run_dir.iterdir()):
             raise ConfigError(
-                f"run directory {run_dir} is not empty and holds no {_MANIFEST}; choose another"
+                f"run directory {run_dir} is not empty and holds no {path.name}; choose another"
             )
         return None
     try:
@@ -212,7 +212,7 @@ def _locked(run_dir: Path) -> Iterator[None]:
     processes compare before publishing a file (a process that outlived the run that started it must
     not write into a directory another run now holds); inside, SIGTERM ends the run as Ctrl-C does."""
     try:
-        fd = store.open_lock(run_dir / LOCK)
+        fd = store.open_lock(RunLayout(run_dir).lock)
     except store.UnsafeEntry as exc:
         raise _refused(exc) from None
     try:
@@ -385,7 +385,7 @@ class _InvocationRecord:
     entries are kept as they were read, whatever version of sgda-spec wrote them."""
 
     def __init__(self, root: Path, *, workers: int, command: str | None) -> None:
-        self.path = root / _INVOCATIONS
+        self.path = RunLayout(root).invocations
         try:
             earlier = store.read_json(self.path) if os.path.lexists(self.path) else []
         except (OSError, ValueError) as exc:
@@ -543,7 +543,7 @@ def run_experiment(
         error: BaseException | None = None
         try:
             if whole != listed:
-                store.write_json(root / _MANIFEST, manifest(problem, whole))
+                store.write_json(RunLayout(root).manifest, manifest(problem, whole))
             store.remove_partial(root)
             ctx = loop._Context(problem, whole, str(root), methods)
             planner = Planner(ctx, n_cells=cell_count(spec), lookahead=max(1, executor.workers))

@@ -6,7 +6,8 @@ to PPO for fine-tuning.
     learner = SB3Learner(observation_space=env.observation_space, action_space=env.action_space)
     problem = GymnasiumProblem(..., learner=learner)
     ...
-    policy = learner.policy_from_bytes(store.read_bytes(run / "seed0" / "sgda" / "round1" / "model.pt"))
+    model_file = RunLayout(run).round(0, "sgda", 1) / RunLayout.MODEL
+    policy = learner.policy_from_bytes(store.read_bytes(model_file))
     model = PPO("MlpPolicy", env); model.policy.load_state_dict(policy.sb3.state_dict())
 
 Training is reproducible from its seed: the policy's initial weights are drawn inside a forked torch

@@ -6,6 +6,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from sgda_spec.sgda.layout import RunLayout
+
 __all__ = ["DETERMINISTIC", "run_content"]
 
 DETERMINISTIC = ("config", "properties", "cells", "test_set", "methods", "sgda_vs")
@@ -15,10 +17,11 @@ DETERMINISTIC = ("config", "properties", "cells", "test_set", "methods", "sgda_v
 def run_content(root: Path) -> dict[str, Any]:
     """The deterministic part of ``root``'s results.json and the bytes of every model and data set
     (``*.pt``, ``*.npz`` outside report/): equal for two runs that computed the same thing."""
-    found = json.loads((Path(root) / "report" / "results.json").read_text())
+    layout = RunLayout(root)
+    found = json.loads((layout.report / RunLayout.RESULTS).read_text())
     files = {
-        p.relative_to(root).as_posix(): p.read_bytes()
-        for p in sorted(Path(root).rglob("*"))
-        if p.suffix in (".pt", ".npz") and "report" not in p.relative_to(root).parts
+        layout.relative(p).as_posix(): p.read_bytes()
+        for p in sorted(layout.root.rglob("*"))
+        if p.suffix in (".pt", ".npz") and not p.is_relative_to(layout.report)
     }
     return {"results": {key: found[key] for key in DETERMINISTIC}, "files": files}

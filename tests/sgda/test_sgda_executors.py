@@ -305,7 +305,9 @@ def test_a_job_run_as_a_pure_task_leaves_the_files_a_local_job_leaves(tmp_path: 
     for root in (ctx.path, pure.path):
         root.mkdir()
     loop.job_initial(ctx, 0, reporter=SILENT)
-    inputs = _pure.job_inputs(pure, loop.InitialData(0), (pure, 0))
+    key = loop.InitialData(0)
+    declared = loop.job_inputs(pure.layout, key, rounds=CONFIG.rounds)
+    inputs = _pure.job_inputs(loop.Job(key, (0, 0, 0), loop.job_initial, (pure, 0), declared))
     assert inputs == {}
     outputs = _pure.run_pure(loop.job_initial, (pure, 0), inputs)
     assert not any(pure.path.iterdir()), "a pure task wrote into the run directory"
