@@ -44,6 +44,7 @@ import numpy as np
 from .errors import BadInput, SpecError
 from .parser import DEFAULT_TIME_UNIT, TIME_UNITS
 from .partition import Cell, CellCount, Coverage
+from .plugins import PluginNotFound, Registry
 from .spec import Evaluation, Spec, load_spec, spec_from_record
 from .traces import (
     DEFAULT_EPISODE_COLUMN,
@@ -67,6 +68,20 @@ EXIT_INTERRUPTED = 130
 
 PLUGIN_GROUP = "sgda_spec.commands"
 _BUILT_IN = ("check",)
+
+COMMANDS: Registry[Callable[[argparse.ArgumentParser], Any]] = Registry("command", PLUGIN_GROUP)
+"""The subcommands besides ``check``: ``configure(parser)`` functions by name. This package's are
+registered here as lazy references (so a checkout lists them without an installation, and a missing
+extra breaks only its command); other packages add theirs in the entry point group ``sgda_spec.commands``."""
+for _name, _reference in (
+    ("experiment", "sgda_spec.sgda._commands:configure_experiment"),
+    ("simulate", "sim.cli:configure_simulate"),
+    ("render", "sim.cli:configure_render"),
+    ("import-rtamt", "sgda_spec._rtamt:configure"),
+    ("report", "sgda_spec.sgda._commands:configure_report"),
+    ("export-minari", "sgda_spec.sgda._commands:configure_export_minari"),
+):
+    COMMANDS.register(_name, _reference)
 # Partitions up to this many cells are listed whole; beyond it only cells holding traces are.
 MAX_LISTED_CELLS = 1024
 
@@ -97,7 +112,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args and args[0] in plugins:
             prog = f"sgda-spec {args[0]}"
-            return _run_plugin(args[0], plugins[args[0]], args[1:])
+            return _run_plugin(args[0], args[1:])
         namespace = _parser(plugins).parse_args(args)
         run: Run = namespace.run
         return int(run(namespace) or EXIT_OK)
@@ -162,25 +177,43 @@ def version() -> str:
 # Parser and plugins
 
 
-def _plugins() -> dict[str, importlib.metadata.EntryPoint]:
-    found: dict[str, importlib.metadata.EntryPoint] = {}
-    for entry in importlib.metadata.entry_points(group=PLUGIN_GROUP):
-        # The built-in commands win; of duplicates (an editable and a regular install), the first.
-        if entry.name not in _BUILT_IN and entry.name not in found:
-            found[entry.name] = entry
-    return found
+def _plugins() -> list[str]:
+    """The plugin commands' names: this package's, then the entry points' (looked up again on every
+    call, as a long-lived process may have installed one since)."""
+    COMMANDS.refresh()
+    return [name for name in COMMANDS.names() if name not in _BUILT_IN]
 
 
-def _run_plugin(name: str, entry: importlib.metadata.EntryPoint, argv: Sequence[str]) -> int:
-    parser = argparse.ArgumentParser(prog=f"sgda-spec {name}")
+def _configured(name: str, parser: argparse.ArgumentParser) -> Any:
+    """What the command ``name``'s ``configure`` returns for ``parser``; raises ``_Unloadable`` naming
+    where it came from and what loading or configuring it raised."""
     try:
-        configure = entry.load()
+        configure = COMMANDS.get(name)
+    except PluginNotFound:
+        reference, cause = COMMANDS.broken()[name]
+        raise _Unloadable(reference, cause) from None
+    try:
         run = configure(parser)
         if not (isinstance(run, OwnParser) or callable(run)):
             raise TypeError(f"configure() returned {run!r}, not a function to run")
-    except Exception as exc:  # whatever importing or configuring someone else's module raises
-        print(f"sgda-spec {name}: this command could not be loaded from {entry.value}: "
-              f"{type(exc).__name__}: {exc}\n"
+    except Exception as exc:  # whatever configuring someone else's command raises
+        raise _Unloadable(COMMANDS.reference(name), exc) from None
+    return run
+
+
+class _Unloadable(Exception):
+    def __init__(self, reference: str, cause: Exception) -> None:
+        super().__init__(reference)
+        self.reference, self.cause = reference, cause
+
+
+def _run_plugin(name: str, argv: Sequence[str]) -> int:
+    parser = argparse.ArgumentParser(prog=f"sgda-spec {name}")
+    try:
+        run = _configured(name, parser)
+    except _Unloadable as exc:
+        print(f"sgda-spec {name}: this command could not be loaded from {exc.reference}: "
+              f"{type(exc.cause).__name__}: {exc.cause}\n"
               "  hint: is the package that provides it installed, with its dependencies?", file=sys.stderr)
         return EXIT_ERROR
     if isinstance(run, OwnParser):
@@ -188,7 +221,7 @@ def _run_plugin(name: str, entry: importlib.metadata.EntryPoint, argv: Sequence[
     return int(run(parser.parse_args(list(argv))) or EXIT_OK)
 
 
-def _parser(plugins: Mapping[str, importlib.metadata.EntryPoint]) -> argparse.ArgumentParser:
+def _parser(plugins: Sequence[str]) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="sgda-spec",
         description="Temporal-logic properties of trajectories: check specs and how traces cover "
@@ -243,21 +276,21 @@ def _parser(plugins: Mapping[str, importlib.metadata.EntryPoint]) -> argparse.Ar
     check.set_defaults(run=_check, parser=check)
 
     # Listed for --help only: main() hands these commands' arguments to their own parsers.
-    for name, entry in plugins.items():
-        commands.add_parser(name, help=_summary(entry), add_help=False)
+    for name in plugins:
+        commands.add_parser(name, help=_summary(name), add_help=False)
     return parser
 
 
-def _summary(entry: importlib.metadata.EntryPoint) -> str:
+def _summary(name: str) -> str:
     """The first sentence of the description a plugin gives its parser."""
-    probe = argparse.ArgumentParser(prog=entry.name)
+    probe = argparse.ArgumentParser(prog=name)
     try:
-        entry.load()(probe)
-    except Exception as exc:  # someone else's module: say it is broken, keep --help working
-        return f"(cannot be loaded from {entry.value}: {type(exc).__name__})"
+        _configured(name, probe)
+    except _Unloadable as exc:  # someone else's module: say it is broken, keep --help working
+        return f"(cannot be loaded from {exc.reference}: {type(exc.cause).__name__})"
     text = " ".join((probe.description or "").split())
     sentence = text.split(". ")[0].rstrip(".")
-    return sentence or f"(provided by {entry.value})"
+    return sentence or f"(provided by {COMMANDS.reference(name)})"
 
 
 # Argument types of the check command, shared with the plugin commands so that they read options alike.

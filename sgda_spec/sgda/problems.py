@@ -4,8 +4,9 @@ A :class:`ProblemPlugin` adds its own command-line options, builds the :class:`~
 (environment, spec, identity) from them, names its run directories, and brings its sizes: a full
 profile (the defaults) and a ``--quick`` one. Plugins are registered in ``PROBLEMS``, with
 ``PROBLEMS.register(name, plugin)`` or an entry point in the group ``sgda_spec.problems`` whose value
-is the plugin object; this package declares "intersection" (sim.experiment) and "toy" (its own
-car-following example) that way.
+is the plugin object; this package registers "intersection" (sim.experiment) and "toy" (its own
+car-following example) in code, as lazy ``"module:attr"`` references, so a checkout lists them without
+an installation.
 """
 
 from __future__ import annotations
@@ -69,4 +70,7 @@ class ProblemPlugin(Protocol):
 
 
 PROBLEMS: Registry[ProblemPlugin] = Registry("problem", "sgda_spec.problems")
-"""Every problem the experiment command can run, by name."""
+"""Every problem the experiment command can run, by name. This package's are registered here as lazy
+references (the intersection needs the sim extra's pymunk only when it runs); others' by entry point."""
+PROBLEMS.register("intersection", "sim.experiment:PLUGIN")
+PROBLEMS.register("toy", "sgda_spec.sgda.toy:PLUGIN")

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import importlib.metadata
 import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
@@ -23,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from sgda_spec.errors import TraceError
+from sgda_spec.plugins import Registry
 
 from ._arrow import ARROW_READERS
 from ._base import LENGTHS, TIME, Recording, TraceSet, checked_tolerance
@@ -60,22 +60,27 @@ class _Registry:
         return tuple(s for r in self.readers for s in r.suffixes)
 
 
+def _is_reader(found: object) -> None:
+    if not isinstance(found, Reader):
+        raise TypeError(f"a {type(found).__name__}, not a sgda_spec Reader")
+
+
+READERS: Registry[Reader] = Registry("reader", PLUGIN_GROUP, check=_is_reader)
+"""The trace readers by name: this package's (registered here), then the plugins' (entry point group
+``sgda_spec.readers``, each naming a ``Reader``)."""
+for _reader in (CSV, NPZ, *ARROW_READERS, HDF5, MINARI_PATHS, MINARI, TRAJECTORY):
+    READERS.register(_reader.name, _reader)
+
+
 @functools.cache
 def registry() -> _Registry:
     """The built-in readers, then the plugins' (a built-in wins a suffix both claim). Cached: entry
     points are looked up once per process, when traces are first read."""
-    readers: list[Reader] = [CSV, NPZ, *ARROW_READERS, HDF5, MINARI_PATHS, MINARI, TRAJECTORY]
-    broken: list[str] = []
-    for entry in importlib.metadata.entry_points(group=PLUGIN_GROUP):
-        try:
-            reader = entry.load()
-            if not isinstance(reader, Reader):
-                raise TypeError(f"{entry.value} is a {type(reader).__name__}, not a sgda_spec Reader")
-        except Exception as exc:  # whatever importing someone else's module raises
-            broken.append(f"reader plugin {entry.name!r} failed to load: {type(exc).__name__}: {exc}")
-            continue
-        readers.append(reader)
-    return _Registry(tuple(readers), tuple(broken))
+    READERS.refresh()
+    readers = tuple(reader for _, reader in READERS)
+    broken = tuple(f"reader plugin {name!r} failed to load: {type(exc).__name__}: {exc}"
+                   for name, (_, exc) in READERS.broken().items())  # fmt: skip
+    return _Registry(readers, broken)
 
 
 def accepted(value: object) -> bool:

@@ -399,8 +399,10 @@ def plugins(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.syspath_prepend(str(tmp_path))
     entries = [
         importlib.metadata.EntryPoint("hello", "hello_plugin:configure", cli.PLUGIN_GROUP),
-        importlib.metadata.EntryPoint("simulate", "crashing_plugin:configure", cli.PLUGIN_GROUP),
-        importlib.metadata.EntryPoint("render", "no_such_module:configure", cli.PLUGIN_GROUP),
+        importlib.metadata.EntryPoint("crash", "crashing_plugin:configure", cli.PLUGIN_GROUP),
+        importlib.metadata.EntryPoint("missing", "no_such_module:configure", cli.PLUGIN_GROUP),
+        # This package's own commands are registered in code, and win over an entry point's.
+        importlib.metadata.EntryPoint("simulate", "no_such_module:configure", cli.PLUGIN_GROUP),
         importlib.metadata.EntryPoint("odd", "hello_plugin:configure_not_callable", cli.PLUGIN_GROUP),
         importlib.metadata.EntryPoint("echo", "hello_plugin:configure_own", cli.PLUGIN_GROUP),
         importlib.metadata.EntryPoint("check", "hello_plugin:configure", cli.PLUGIN_GROUP),
@@ -434,9 +436,11 @@ def test_broken_plugins_break_only_their_own_subcommand(capsys: pytest.CaptureFi
     assert run(capsys, "check", SPEC) == (0, NO_TRACES, "")  # 'check' is never taken over
     status, out, _ = run(capsys, "--help")
     # --help names the broken plugin instead of describing it, and keeps working.
-    assert status == 0 and "(cannot be loaded from crashing_plugin:configure: ImportError)" in out
-    for name, message in (("simulate", "ImportError: No module named pymunk"),
-                          ("render", "ModuleNotFoundError: No module named 'no_such_module'"),
+    words = " ".join(out.split())  # argparse wraps the summaries
+    assert status == 0 and "(cannot be loaded from crashing_plugin:configure: ImportError)" in words
+    assert "simulate Simulate episodes of an expert driver" in words
+    for name, message in (("crash", "ImportError: No module named pymunk"),
+                          ("missing", "ModuleNotFoundError: No module named 'no_such_module'"),
                           ("odd", "TypeError: configure() returned 42, not a function to run")):
         status, out, err = run(capsys, name)
         assert (status, out) == (2, "")
@@ -471,3 +475,34 @@ def test_a_command_that_parses_its_own_arguments_runs_under_python_m(tmp_path: P
     result = subprocess.run(command, capture_output=True, text=True, cwd=tmp_path, check=False)
     assert result.returncode == 0, result.stderr
     assert "  toy " in result.stdout and "  sgda " in result.stdout
+
+
+# Runs sgda_spec.cli.main from the checkout as if sgda-spec were not installed: -I keeps PYTHONPATH and
+# the user's site out, the checkout goes first on the path, and the installed distribution's metadata
+# (its entry points: an editable install's included) is hidden from importlib.metadata.
+UNINSTALLED = """
+import importlib.metadata as metadata, sys
+sys.path.insert(0, sys.argv[1])
+found = metadata.entry_points
+def entry_points(**select):
+    return metadata.EntryPoints(e for e in found(**select) if e.dist is None or e.dist.name != "sgda-spec")
+metadata.entry_points = entry_points
+from sgda_spec.cli import main
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def test_a_checkout_without_installation_has_every_command_and_problem(tmp_path: Path) -> None:
+    def run_uninstalled(*argv: str) -> str:
+        result = subprocess.run([sys.executable, "-I", "-c", UNINSTALLED, str(ROOT), *argv],
+                                capture_output=True, text=True, cwd=tmp_path, check=False)
+        assert result.returncode == 0, result.stderr
+        return result.stdout
+
+    listing = run_uninstalled("--help")
+    commands = [line.split()[0] for line in listing.splitlines() if line[:4] == "    " and line[4] != " "]
+    assert commands == ["check", "experiment", "simulate", "render", "import-rtamt", "report",
+                        "export-minari"]  # fmt: skip
+    assert "cannot be loaded" not in listing
+    problems = run_uninstalled("experiment", "--list")
+    assert "\n  intersection " in problems and "\n  toy " in problems

@@ -109,13 +109,12 @@ def _parses(argv: list[str]) -> None:
         name = experiment._problem_name(argv[1:])
         experiment.parser(PROBLEMS.get(name), name).parse_args(argv[1:])
         return
-    plugins = {e.name: e for e in importlib.metadata.entry_points(group=cli.PLUGIN_GROUP)}
-    if argv[0] in plugins:
+    if argv[0] in cli.COMMANDS and argv[0] != "check":
         parser = argparse.ArgumentParser()
-        plugins[argv[0]].load()(parser)
+        cli.COMMANDS.get(argv[0])(parser)
         parser.parse_args(argv[1:])
         return
-    cli._parser({}).parse_args(argv)
+    cli._parser([]).parse_args(argv)
 
 
 def _check_python(block: Block) -> None:

@@ -68,7 +68,10 @@ def test_wheel_ships_the_grammar_and_the_type_marker(wheel: Path) -> None:
         assert archive.read("sgda_spec/grammar/spec.lark") == (ROOT / "grammar" / "spec.lark").read_bytes()
         assert "sgda_spec/py.typed" in names
         (entry_points,) = [n for n in names if n.endswith(".dist-info/entry_points.txt")]
-        assert "sgda-spec = sgda_spec.cli:main" in archive.read(entry_points).decode()
+        declared = archive.read(entry_points).decode()
+        assert "sgda-spec = sgda_spec.cli:main" in declared
+        # This package's commands and problems are registered in code, not as entry points of its own.
+        assert "[sgda_spec.commands]" not in declared and "[sgda_spec.problems]" not in declared
     assert not any(n.startswith("tests/") for n in names)
 
 
@@ -89,6 +92,16 @@ def test_installed_wheel_works_from_another_directory(wheel: Path, tmp_path: Pat
                             text=True, cwd=tmp_path / "elsewhere", env=env, check=False)
     assert result.returncode == 0, result.stderr
     assert "safe  0.1     always[0:0.1] (gap > 0)" in result.stdout
+    # Every command, registered in the installed copy's code, and every problem.
+    result = subprocess.run([str(target / "bin" / "sgda-spec"), "--help"], capture_output=True, text=True,
+                            cwd=tmp_path / "elsewhere", env=env, check=False)
+    assert result.returncode == 0, result.stderr
+    listed = [line.split()[0] for line in result.stdout.splitlines() if line[:4] == "    " and line[4] != " "]
+    assert listed == ["check", "experiment", "simulate", "render", "import-rtamt", "report", "export-minari"]
+    result = subprocess.run([str(target / "bin" / "sgda-spec"), "experiment", "--list"], capture_output=True,
+                            text=True, cwd=tmp_path / "elsewhere", env=env, check=False)
+    assert result.returncode == 0, result.stderr
+    assert "\n  intersection " in result.stdout and "\n  toy " in result.stdout
 
 
 def test_editable_install_finds_the_checkout_grammar(tmp_path: Path) -> None:

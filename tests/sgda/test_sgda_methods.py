@@ -77,9 +77,10 @@ def test_a_broken_entry_point_is_reported_when_asked_for(
     (info / "entry_points.txt").write_text("[test.group]\nbad = no_such_module:THING\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     registry: Registry[object] = Registry("thing", "test.group")
-    assert registry.names() == ()
+    assert registry.names() == ("bad",)  # listed without loading it
     with pytest.raises(PluginError, match="thing 'bad' could not be loaded from no_such_module:THING"):
         registry.get("bad")
+    assert list(registry) == []  # what loads
 
 
 def test_a_method_of_another_package_runs_in_an_experiment(plugin_site: None, tmp_path: Path) -> None:

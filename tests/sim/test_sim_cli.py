@@ -10,7 +10,6 @@ import signal
 import subprocess
 import sys
 import time
-import tomllib
 from collections.abc import Callable
 from pathlib import Path
 
@@ -34,13 +33,13 @@ def _run(
     return run(parser.parse_args([str(a) for a in argv]))
 
 
-def test_the_entry_points_name_these_functions() -> None:
-    entry = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["entry-points"][
-        "sgda_spec.commands"
-    ]
+def test_the_command_registry_names_these_functions() -> None:
+    from sgda_spec.cli import COMMANDS
+
     for name, function in (("simulate", configure_simulate), ("render", configure_render)):
-        module, _, attribute = entry[name].partition(":")
+        module, _, attribute = COMMANDS.reference(name).partition(":")
         assert getattr(importlib.import_module(module), attribute) is function
+        assert COMMANDS.get(name) is function
 
 
 def test_simulate_writes_episodes_the_same_with_any_number_of_jobs(

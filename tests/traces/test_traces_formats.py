@@ -3,6 +3,7 @@ episodes; and each way a format can go wrong has its one-line error."""
 
 from __future__ import annotations
 
+import importlib.metadata
 import subprocess
 import sys
 import warnings
@@ -392,7 +393,7 @@ def test_a_plugin_reader_through_the_entry_point_group(tmp_path: Path,
     monkeypatch.setitem(sys.modules, "fake_plugin", module)
     entries = [EntryPoint("lines", "fake_plugin:READER", read_module.PLUGIN_GROUP),
                EntryPoint("broken", "no_such_module:READER", read_module.PLUGIN_GROUP)]
-    monkeypatch.setattr(read_module.importlib.metadata, "entry_points",
+    monkeypatch.setattr(importlib.metadata, "entry_points",
                         lambda group: entries if group == read_module.PLUGIN_GROUP else [])
     read_module.registry.cache_clear()
     try:
