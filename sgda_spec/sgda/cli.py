@@ -33,6 +33,7 @@ from .executors import executor_from
 from .layout import RunLayout
 from .learner import BCConfig
 from .methods import METHODS, PAPER_METHODS
+from .options import declared
 from .problems import DEFAULT_PROBLEM, PROBLEMS, ProblemPlugin, Profile
 from .reproducibility import use_cross_cpu_blas
 from .samplers import SAMPLERS
@@ -117,6 +118,44 @@ def _sampling(parser: argparse.ArgumentParser) -> None:
             group.add_argument(flag, dest=dest, type=kind, default=default, metavar=metavar, help=text)
 
 
+def _own_options(parser: argparse.ArgumentParser) -> None:
+    """One option group per ``Options`` class the registered methods declare (``sgda_spec.sgda.options``);
+    a field two classes declare is one option, read by the methods of both."""
+    classes: dict[type, list[str]] = {}
+    for _, method in METHODS:
+        cls = declared(method)
+        if cls is not None:
+            classes.setdefault(cls, []).append(method.label)
+    readers: dict[str, list[str]] = {}
+    for cls, labels in classes.items():
+        for field in dataclasses.fields(cls):
+            readers[field.name] = [*readers.get(field.name, []), *labels]
+    added: set[str] = set()
+    for cls, labels in classes.items():
+        group = parser.add_argument_group(f"options of {', '.join(labels)}")
+        hints = typing.get_type_hints(cls)
+        for field in dataclasses.fields(cls):
+            if field.name in added:
+                continue
+            added.add(field.name)
+            default = field.default
+            shown = f"{default:.3g}" if isinstance(default, float) else str(default)
+            text = f"{field.metadata.get('help', '')} ({shown}; read by {', '.join(readers[field.name])})"
+            flag, dest = "--" + field.name.replace("_", "-"), f"{_OWN}{field.name}"
+            if "choices" in field.metadata:
+                choices = field.metadata["choices"]
+                group.add_argument(flag, dest=dest, choices=choices, default=default, help=text)
+            elif hints[field.name] in (float, int):
+                kind = finite_number if hints[field.name] is float else whole_number
+                metavar = "X" if hints[field.name] is float else "N"
+                group.add_argument(flag, dest=dest, type=kind, default=default, metavar=metavar, help=text)
+            else:
+                group.add_argument(flag, dest=dest, default=default, metavar="TEXT", help=text)
+
+
+_OWN = "own_option_"
+
+
 def parser(plugin: ProblemPlugin, name: str) -> argparse.ArgumentParser:
     """The experiment command's parser with the options of problem ``plugin`` (registered as ``name``)."""
     out = argparse.ArgumentParser(
@@ -146,6 +185,7 @@ def parser(plugin: ProblemPlugin, name: str) -> argparse.ArgumentParser:
     add("--quick", action="store_true", help="the problem's small sizes: a demo of the pipeline")
     _sizes(out, plugin.full)
     _sampling(out)
+    _own_options(out)
     plugin.add_arguments(out.add_argument_group(f"{name} options: {plugin.summary}"))
     add(
         "--workers", type=whole_number, default=min(2, os.cpu_count() or 1), help="worker processes (0: none)"
@@ -219,6 +259,7 @@ def _config(
             fused_adam=args.fused_adam,
         ),
         sampling=SamplingConfig(**sampling),
+        options={key.removeprefix(_OWN): value for key, value in vars(args).items() if key.startswith(_OWN)},
     )
 
 

@@ -11,7 +11,8 @@ from .environment import Environment
 from .errors import SgdaError
 from .layout import INITIAL
 from .learner import BCConfig, Learner
-from .methods import METHODS, PAPER_METHODS
+from .methods import METHODS, PAPER_METHODS, Method
+from .options import declared, make, non_default
 from .outcomes import Specification
 from .sampling import SamplingConfig
 
@@ -43,6 +44,11 @@ class ExperimentConfig:
         test_max_draws: prior draws after which rejection sampling gives up on a cell (reported).
         test_chunk: episodes per test-set job.
         test_seed: the test set's seed (one test set for every seed of the run).
+        learner, sampling: the behaviour-cloning learner's options and the sampling step's (shared by
+            the methods that sample).
+        options: the methods' own options (their ``Options`` classes, ``sgda_spec.sgda.options``) by
+            field name, e.g. ``{"gate_quantile": 0.1}``; those absent are at their defaults. Only the
+            options of the methods that run are kept (a method's rounds get its :meth:`options_of`).
     """
 
     methods: tuple[str, ...] = PAPER_METHODS
@@ -58,6 +64,7 @@ class ExperimentConfig:
     test_seed: int = 0
     learner: BCConfig = field(default_factory=BCConfig)
     sampling: SamplingConfig = field(default_factory=SamplingConfig)
+    options: Mapping[str, Any] = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
         if not self.methods:
@@ -65,6 +72,18 @@ class ExperimentConfig:
         unknown = [m for m in self.methods if m not in METHODS]
         if unknown:
             raise ConfigError(f"unknown method(s) {', '.join(unknown)}; known: {', '.join(METHODS.names())}")
+        declaring = {f: c for c in self._option_classes() for f in _field_names(c)}
+        kept: dict[str, Any] = {}
+        for cls in dict.fromkeys(declaring.values()):
+            kept |= non_default(cls, self.options)
+        # The options of the methods that run, at other values than their defaults: equal
+        # configurations run alike.
+        object.__setattr__(self, "options", kept)
+        for cls in dict.fromkeys(declaring.values()):
+            try:
+                make(cls, kept)
+            except ValueError as exc:
+                raise ConfigError(str(exc)) from None
         if len(set(self.methods)) != len(self.methods):
             raise ConfigError(f"methods repeat: {', '.join(self.methods)}")
         if not self.seeds or len(set(self.seeds)) != len(self.seeds) or any(s < 0 for s in self.seeds):
@@ -92,8 +111,22 @@ class ExperimentConfig:
         """Every learner the run evaluates: the initial one, then one per method that runs."""
         return (INITIAL, *self.arms)
 
+    def _option_classes(self) -> list[type]:
+        return [cls for m in self.methods if (cls := declared(METHODS.get(m))) is not None]
+
+    def options_of(self, method: Method) -> Any:
+        """``method``'s own options in this configuration (an instance of its ``Options``), or None."""
+        cls = declared(method)
+        return None if cls is None else make(cls, self.options)
+
     def to_json(self) -> dict[str, JSONValue]:
-        out: dict[str, Any] = store.to_jsonable(asdict(self))
+        values = asdict(self)
+        own = values.pop("options")
+        out: dict[str, Any] = store.to_jsonable(values)
+        # The methods' own options sit with the sampling options (where run directories have them), at
+        # other values than their defaults only: adding an option to a method changes no identity.
+        for cls in self._option_classes():
+            out["sampling"].update(store.to_jsonable(non_default(cls, own)))
         # Sampling and learner options added after runs existed stay out at their default: those runs'
         # identity (and default directory name) does not change.
         for name, options in (("sampling", self.sampling), ("learner", self.learner)):
@@ -113,8 +146,15 @@ class ExperimentConfig:
         learner = dict(values["learner"])
         learner["hidden"] = tuple(learner["hidden"])
         values["learner"] = BCConfig(**learner)
-        values["sampling"] = SamplingConfig(**values["sampling"])
+        shared = {f.name for f in fields(SamplingConfig)}
+        sampling = dict(values["sampling"])
+        values["sampling"] = SamplingConfig(**{k: v for k, v in sampling.items() if k in shared})
+        values["options"] = {k: v for k, v in sampling.items() if k not in shared}
         return cls(**values)
+
+
+def _field_names(cls: type) -> list[str]:
+    return [f.name for f in fields(cls)]
 
 
 @dataclass(frozen=True)

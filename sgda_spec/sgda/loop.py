@@ -332,6 +332,7 @@ def job_arm(ctx: _Context, seed: int, method: Method, *, reporter: JobReporter) 
                 samples=config.samples,
                 selected=config.selected,
                 sampling=config.sampling,
+                options=config.options_of(method),
                 previous=previous,
                 reporter=reporter,
                 streams=streams_of(method),

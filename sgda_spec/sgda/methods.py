@@ -20,7 +20,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -34,10 +34,11 @@ from .dagger import (
     typical_cell,
 )
 from .environment import Conditions, Driver, Environment, Expert, Policy, Shadowed
+from .options import option
 from .outcomes import Specification, cell_count
 from .progress import JobReporter
 from .registry import Registry
-from .samplers import Sample
+from .samplers import FEASIBILITY_PRIOR_MAX, Sample
 from .sampling import (
     LearnerProbe,
     Pool,
@@ -116,6 +117,8 @@ class Round:
     rounds: int = 0
     initial: int = 0
     demonstrated: Demonstrated | None = None
+    options: Any = None
+    """The method's own options (an instance of its ``Options`` class, see ``options``), or None."""
 
     @property
     def budget(self) -> int:
@@ -160,7 +163,9 @@ class Method(Protocol):
 
     ``name`` identifies it in configurations and run directories, ``label`` in reports; ``cost`` ranks
     methods for scheduling (larger starts first, so the longest arm does not finish last);
-    ``options`` names the :class:`SamplingConfig` fields it reads (shown in ``--help``).
+    ``options`` names the :class:`SamplingConfig` fields it reads (shown in ``--help``); options of
+    its own it declares as a frozen dataclass, its ``Options`` attribute (``sgda_spec.sgda.options``),
+    which its rounds receive as :attr:`Round.options`.
     """
 
     name: str
@@ -244,7 +249,7 @@ class SGDA(PoolMethod):
             config=round.sampling,
             rng=round.rng("guided"),
             seed=round.derived_seed("sampler"),
-            feasibility_aware=self.feasibility_aware,
+            feasibility_prior=round.options.feasibility_prior if self.feasibility_aware else None,
         )
 
     def choose(self, round: Round, cells: np.ndarray) -> np.ndarray:
@@ -252,6 +257,19 @@ class SGDA(PoolMethod):
             None if round.previous is None else (round.previous.expert_cells, round.previous.learner_cells)
         )
         return ec_select(cells, round.selected, round.rng("select"), previous=previous, n_cells=round.n_cells)
+
+
+@dataclass(frozen=True, kw_only=True)
+class FeasibilityOptions:
+    """The options of feasibility-aware EC-Sampling ("sgda-feasible")."""
+
+    feasibility_prior: float = option(2.0, "feasibility-aware EC-Sampling's prior strength s, in (0, 1e4]")
+
+    def __post_init__(self) -> None:
+        if not 0 < self.feasibility_prior <= FEASIBILITY_PRIOR_MAX:
+            raise ValueError(
+                f"feasibility prior must lie in (0, {FEASIBILITY_PRIOR_MAX:g}], got {self.feasibility_prior}"
+            )
 
 
 class SGDAFeasible(SGDA):
@@ -269,7 +287,7 @@ class SGDAFeasible(SGDA):
     name = "sgda-feasible"
     label = "SGDA (feasibility-aware)"
     cost = 40
-    options = (*SGDA.options, "feasibility_prior")
+    Options = FeasibilityOptions
     streams = SGDA.name
     feasibility_aware = True
 
@@ -396,20 +414,68 @@ class Reference:
         return Choice(conditions=round.environment.space.sample(rng, n), seeds=episode_seeds(rng, n))
 
 
-DAGGER_OPTIONS = ("dagger_beta_decay", "dagger_labels")
+_LABELS = option(
+    "all",
+    "which shadowed states the expert labels: all (DAgger), or not those it finds it cannot recover from",
+    choices=("all", "recoverable"),
+)
+
+
+@dataclass(frozen=True, kw_only=True)
+class DAggerOptions:
+    """The options of the DAgger methods ("dagger", "sgda-dagger"): p of the schedule
+    (``dagger.GeometricBeta``: in round r, 0-based, the expert's action is executed at each step with
+    probability p^(r + 1), the learner's otherwise; 0: the learner drives every step) and which
+    shadowed states the expert labels ("recoverable": not those it finds it cannot recover from,
+    ``sim``: yielding to a crossing it can no longer stop before)."""
+
+    dagger_beta_decay: float = option(
+        0.5, "DAgger: beta of round r is p^(r+1), p in [0, 1); 0: the learner drives"
+    )
+    dagger_labels: str = _LABELS
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.dagger_beta_decay < 1:
+            raise ValueError(f"dagger beta decay must lie in [0, 1), got {self.dagger_beta_decay}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class GateOptions:
+    """The options of "sgda-gated": which shadowed states the expert labels (as DAgger's), the gate's
+    margins (``dagger.calibrated_margins``: this quantile of the expert's own robustness in its
+    episodes where the property holds) and the cell it protects ("nearest": of the nearest episode the
+    expert drove itself; "typical": the properties the expert satisfies in most of its episodes)."""
+
+    dagger_labels: str = _LABELS
+    gate_quantile: float = option(
+        0.05, "the gate's margins: this quantile of the expert's own robustness, in [0, 1)"
+    )
+    gate_target: str = option("nearest", "the cell the gate protects", choices=("nearest", "typical"))
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.gate_quantile < 1:
+            raise ValueError(f"gate quantile must lie in [0, 1), got {self.gate_quantile}")
 
 
 def _shadowed(round: Round, takeover: CellGate | None = None) -> Shadowed:
     """The round's shadowed driver: its learner and the mixture's own stream, with beta from the
     schedule; with a takeover (HG-DAgger) the learner drives every step until it fires, since the
     expert labels only from there on (its acting before would spend effort that yields no data)."""
-    config = round.sampling
+    options = round.options
+    if not isinstance(options, DAggerOptions | GateOptions):
+        raise TypeError(f"a shadowed round needs DAggerOptions or GateOptions, got {options!r}")
+    if takeover is not None:
+        beta = 0.0
+    elif isinstance(options, DAggerOptions):
+        beta = GeometricBeta(options.dagger_beta_decay)(round.index)
+    else:
+        raise TypeError(f"a round without a takeover needs DAggerOptions (the schedule), got {options!r}")
     return Shadowed(
         policy=round.policy,
-        beta=0.0 if takeover is not None else GeometricBeta(config.dagger_beta_decay)(round.index),
+        beta=beta,
         seed=round.derived_seed("mixture"),
         takeover=takeover,
-        recoverable_only=config.dagger_labels == "recoverable",
+        recoverable_only=options.dagger_labels == "recoverable",
     )
 
 
@@ -431,7 +497,8 @@ class DAgger:
     label = "DAgger"
     cost = 10
     streams = "uniform"
-    options: tuple[str, ...] = DAGGER_OPTIONS
+    options: tuple[str, ...] = ()
+    Options = DAggerOptions
 
     def pool(self, round: Round) -> None:
         return None
@@ -452,7 +519,7 @@ class SGDADAgger(SGDA):
     label = "SGDA x DAgger"
     cost = 40
     streams = SGDA.name
-    options = (*SGDA.options, *DAGGER_OPTIONS)
+    Options: type = DAggerOptions
 
     def takeover(self, round: Round) -> CellGate | None:
         return None
@@ -481,7 +548,7 @@ class SGDAGated(SGDADAgger):
     label = "SGDA gated"
     cost = 40
     streams = SGDA.name
-    options = (*SGDA.options, "dagger_labels", "gate_quantile", "gate_target")
+    Options = GateOptions
 
     def takeover(self, round: Round) -> CellGate:
         spec = round.spec
@@ -493,9 +560,10 @@ class SGDAGated(SGDADAgger):
                 f"method {self.name} calibrates its gate on the robustness of the expert's episodes, which "
                 "this run directory's state files (written before it was recorded) lack: use a new one"
             )
-        margins = calibrated_margins(known.robustness, known.cells, round.sampling.gate_quantile)
+        options: GateOptions = round.options
+        margins = calibrated_margins(known.robustness, known.cells, options.gate_quantile)
         space = round.environment.space
-        if round.sampling.gate_target == "typical":
+        if options.gate_target == "typical":
             typical = typical_cell(known.cells, len(spec.properties))
 
             def target(conditions: Conditions) -> int:

@@ -103,6 +103,11 @@ def run_identity(problem: Problem, config: ExperimentConfig) -> dict[str, JSONVa
 def _identity_of(found: dict[str, Any]) -> dict[str, JSONValue]:
     # Round-trip through JSON so tuples and lists compare equal, and the caller's dict stays whole.
     identity: dict[str, Any] = json.loads(json.dumps(found))
+    with contextlib.suppress(ConfigError, KeyError, TypeError, ValueError):
+        # A stored configuration as this code writes it: the options of methods it does not run drop
+        # out (a directory written when every method's options were sampling options keeps its
+        # identity).
+        identity["config"] = ExperimentConfig.from_json(identity["config"]).to_json()
     for option in _EXTENSIBLE:
         identity.get("config", {}).pop(option, None)
     return identity

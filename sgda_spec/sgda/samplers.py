@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, fields
-from typing import Any, Literal, Protocol
+from dataclasses import dataclass, field
+from typing import Literal, Protocol
 
 import numpy as np
 import optuna
@@ -372,12 +372,6 @@ class CrossEntropySampler:
         return [self._draw(state, target.key) for _ in range(n)]
 
 
-def _added(default: Any, text: str, **metadata: object) -> Any:
-    """A SamplingConfig field added after run directories existed: a configuration's JSON leaves it out
-    at its default, so those runs keep their identity."""
-    return field(default=default, metadata={"help": text, "omit_default": True, **metadata})
-
-
 @dataclass(frozen=True, kw_only=True)
 class SamplingConfig:
     """Hyper-parameters of the sampling step.
@@ -395,25 +389,10 @@ class SamplingConfig:
             differ; dynamic time warping on the path alone would not tell them apart.
         ce_iterations: cross-entropy levels per property in the individual-property baseline.
         ce_elite_fraction, ce_smoothing: cross-entropy's rho and smoothing.
-        feasibility_prior: s, the prior strength of feasibility-aware EC-Sampling (method
-            "sgda-feasible", see :func:`sgda_spec.sgda.sampling.feasibility`): a cell whose aimed
-            samples all missed has its value halved after s attempts; in (0, 10000].
-        dagger_beta_decay: p of the DAgger methods' schedule (``dagger.GeometricBeta``): in round r
-            (0-based) the expert's action is executed at each step with probability p^(r + 1), the
-            learner's otherwise (default 0.5: beta 0.5 and 0.25 in the paper's two rounds; 0: the
-            learner drives every step); in [0, 1).
-        dagger_labels: which shadowed states the expert labels: "all" (DAgger), or "recoverable":
-            not those it finds it cannot recover from (``sim``: yielding to a crossing it can no
-            longer stop before); read by the DAgger methods and the gate.
-        gate_quantile: the gate of "sgda-gated" (``dagger.CellGate``) hands over when a property the
-            target cell holds has its robustness bound below this quantile of the expert's own
-            robustness in its episodes where the property holds (``dagger.calibrated_margins``);
-            in [0, 1).
-        gate_target: the cell the gate protects: "nearest" (of the nearest episode the expert drove
-            itself) or "typical" (the properties the expert satisfies in most of its episodes).
 
-    Fields added after run directories existed carry ``omit_default`` in their metadata: a
-    configuration's JSON leaves them out at their default, so those runs keep their identity.
+    Options only one method reads are that method's own (its ``Options`` class, see
+    ``sgda_spec.sgda.options``: feasibility-aware EC-Sampling's prior, the DAgger methods' schedule
+    and labels, the gate's quantile and target), not fields here.
     """
 
     sampler: str = field(default="bo", metadata={"help": "SGDA's guided sampler"})
@@ -425,23 +404,6 @@ class SamplingConfig:
     ce_iterations: int = field(default=3, metadata={"help": "cross-entropy levels per property"})
     ce_elite_fraction: float = field(default=0.2, metadata={"help": "cross-entropy elite fraction rho"})
     ce_smoothing: float = field(default=0.7, metadata={"help": "cross-entropy smoothing"})
-    feasibility_prior: float = field(
-        default=2.0,
-        metadata={
-            "help": "feasibility-aware EC-Sampling's prior strength s, in (0, 1e4]",
-            "omit_default": True,
-        },
-    )
-    dagger_beta_decay: float = _added(
-        0.5, "DAgger: beta of round r is p^(r+1), p in [0, 1); 0: the learner drives"
-    )
-    dagger_labels: str = _added(
-        "all", "which shadowed states the expert labels", choices=("all", "recoverable")
-    )
-    gate_quantile: float = _added(
-        0.05, "the gate's margins: this quantile of the expert's own robustness, in [0, 1)"
-    )
-    gate_target: str = _added("nearest", "the cell the gate protects", choices=("nearest", "typical"))
 
     def __post_init__(self) -> None:
         if self.sampler not in SAMPLERS:
@@ -458,21 +420,6 @@ class SamplingConfig:
             raise ValueError("bonus_points must be >= 2 and ce_iterations >= 1")
         if not 0 < self.ce_elite_fraction <= 1 or not 0 < self.ce_smoothing <= 1:
             raise ValueError("cross-entropy elite fraction and smoothing must lie in (0, 1]")
-        if not 0 < self.feasibility_prior <= FEASIBILITY_PRIOR_MAX:
-            raise ValueError(
-                f"feasibility prior must lie in (0, {FEASIBILITY_PRIOR_MAX:g}], got {self.feasibility_prior}"
-            )
-        if not 0 <= self.dagger_beta_decay < 1 or not 0 <= self.gate_quantile < 1:
-            raise ValueError(
-                f"dagger beta decay and gate quantile must lie in [0, 1), got {self.dagger_beta_decay} "
-                f"and {self.gate_quantile}"
-            )
-        for name in ("dagger_labels", "gate_target"):
-            choices = next(f for f in fields(self) if f.name == name).metadata["choices"]
-            value = getattr(self, name)
-            if value not in choices:
-                shown = name.replace("_", " ")
-                raise ValueError(f"{shown} must be one of {', '.join(choices)}, got {value!r}")
 
     def seeding_size(self, k: int) -> int:
         return math.floor(k * self.seed_fraction + 0.5)

@@ -221,13 +221,13 @@ def ec_sampling(
     config: SamplingConfig,
     rng: np.random.Generator,
     seed: int,
-    feasibility_aware: bool = False,
+    feasibility_prior: float | None = None,
 ) -> Pool:
     """Algorithm 2 after the seeding samples: n guided samples, each aimed at the cell UCB picks.
 
-    ``feasibility_aware``: each cell's value Q is multiplied by :func:`feasibility` of the samples
-    aimed at it so far in this pool (prior strength ``config.feasibility_prior``); the paper's rule
-    without it.
+    ``feasibility_prior``: each cell's value Q is multiplied by :func:`feasibility` of the samples
+    aimed at it so far in this pool, with this prior strength (feasibility-aware EC-Sampling, the
+    option of "sgda-feasible"); None, the paper's rule.
     """
     n_cells = cell_weights.shape[0]
     counts = np.bincount([s.cell for s in seeded], minlength=n_cells).astype(np.int64)
@@ -243,7 +243,7 @@ def ec_sampling(
         if done:
             counts[samples[-1].cell] += 1
             hits[aimed] += samples[-1].cell == aimed
-        feasible = feasibility(hits, tries, prior=config.feasibility_prior) if feasibility_aware else None
+        feasible = None if feasibility_prior is None else feasibility(hits, tries, prior=feasibility_prior)
         aimed = ucb_choice(counts, tries, cell_weights, c=config.ucb_c, feasible=feasible)
         tries[aimed] += 1
         return Target("cell", aimed), 1

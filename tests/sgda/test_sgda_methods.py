@@ -20,7 +20,18 @@ from sgda_spec.sgda._seeds import generator
 from sgda_spec.sgda.dagger import CellGate, calibrated_margins, nearest_cells, typical_cell
 from sgda_spec.sgda.environment import Expert, Shadowed, rollouts
 from sgda_spec.sgda.learner import BCConfig
-from sgda_spec.sgda.methods import Choice, Demonstrated, Previous, Reference, Round, streams_of
+from sgda_spec.sgda.methods import (
+    Choice,
+    DAggerOptions,
+    Demonstrated,
+    FeasibilityOptions,
+    GateOptions,
+    Previous,
+    Reference,
+    Round,
+    streams_of,
+)
+from sgda_spec.sgda.options import declared, make
 from sgda_spec.sgda.outcomes import classify
 from sgda_spec.sgda.progress import SILENT
 from sgda_spec.sgda.runner import run_experiment
@@ -111,6 +122,29 @@ def test_a_method_registered_in_code_runs_too(tmp_path: Path) -> None:
     assert "Failures first" in str(results)
 
 
+def test_a_plugin_methods_own_option_is_in_help_and_in_its_rounds(
+    plugin_site: None, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from sgda_spec.sgda import cli
+
+    assert cli.main(["--problem", "toy", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "options of Failures first: --failures-first-share X share of the m selections made" in text
+    assert "(1; read by Failures first)" in text
+    argv = ["--problem", "toy", "--methods", "failures-first", "--no-progress", "--workers", "0",
+            "--initial", "8", "--rounds", "1", "--samples", "6", "--selected", str(SELECTED),
+            "--test-episodes", "12", "--test-min-per-cell", "0", "--test-max-draws", "12", "--epochs", "2",
+            "--hidden", "8"]  # fmt: skip
+    assert cli.main([*argv, "--failures-first-share", "2", "--run-dir", str(tmp_path / "bad")]) == 2
+    assert "failures first share must lie in [0, 1], got 2.0" in capsys.readouterr().err
+    assert cli.main([*argv, "--failures-first-share", "0", "--run-dir", str(tmp_path / "run")]) == 0
+    # Share 0: the pool's first m, not failures first; the option is the run's, as a method's option.
+    state = json.loads((tmp_path / "run" / "seed0" / "failures-first" / "round0" / "state.json").read_text())
+    assert state["selected"] == list(range(SELECTED))
+    manifest = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert manifest["config"]["sampling"]["failures_first_share"] == 0.0
+
+
 # The feasibility-aware variant and the ablations of SGDA ------------------------------------------
 
 
@@ -122,12 +156,16 @@ def gap_keeper(observations: np.ndarray) -> np.ndarray:
     return np.stack([np.where(brake > 0, 0.0, 0.6), brake], axis=1)
 
 
-def toy_round(name: str, sampling: SamplingConfig, previous: Previous | None = None, index: int = 0) -> Round:
+def toy_round(name: str, sampling: SamplingConfig, previous: Previous | None = None, index: int = 0,
+              **options: Any) -> Round:
+    """A round of method ``name`` on the toy, with its own options (the method's ``Options``) ``options``."""
     problem = toy.problem()
+    own = declared(METHODS.get(name))
     return Round(
         method=name, seed=3, index=index, environment=problem.environment(), spec=problem.specification(),
         policy=gap_keeper, samples=12, selected=4, sampling=sampling, previous=previous,
         reporter=SILENT, streams=streams_of(METHODS.get(name)),
+        options=None if own is None else make(own, options),
     )  # fmt: skip
 
 
@@ -158,8 +196,8 @@ def test_the_variant_and_the_ablations_are_registered_beside_the_papers_methods(
     assert PAPER_METHODS == ("sgda", "ind-props", "single-spec", "uniform")  # the default stays the paper's
     assert all(streams_of(METHODS.get(name)) == "sgda" for name in extra)
     assert [streams_of(METHODS.get(name)) for name in PAPER_METHODS] == list(PAPER_METHODS)
-    assert "feasibility_prior" in METHODS.get("sgda-feasible").options
-    assert "feasibility_prior" not in METHODS.get("sgda").options
+    assert declared(METHODS.get("sgda-feasible")) is FeasibilityOptions
+    assert declared(METHODS.get("sgda")) is None
 
 
 def test_sgda_without_bonus_is_sgda_with_exploration_0() -> None:
@@ -260,31 +298,41 @@ def shown(n: int = 8) -> Demonstrated:
     return Demonstrated(tuple(drawn), outcomes.cells, outcomes.always)
 
 
-def dagger_round(name: str, sampling: SamplingConfig, index: int = 0) -> Round:
-    return dataclasses.replace(toy_round(name, sampling, index=index), demonstrated=shown())
+def dagger_round(name: str, sampling: SamplingConfig, index: int = 0, **options: Any) -> Round:
+    return dataclasses.replace(toy_round(name, sampling, index=index, **options), demonstrated=shown())
 
 
 def test_the_dagger_methods_share_their_parents_streams_and_keep_the_identities_of_runs() -> None:
     assert [streams_of(METHODS.get(n)) for n in ("dagger", "sgda-dagger", "sgda-gated")] == [
         "uniform", "sgda", "sgda"
     ]  # fmt: skip
-    assert "dagger_beta_decay" in METHODS.get("dagger").options
-    assert "gate_quantile" in METHODS.get("sgda-gated").options
-    assert "gate_quantile" not in METHODS.get("sgda-dagger").options
-    assert "dagger_beta_decay" not in METHODS.get("sgda-gated").options
+    # Their options are their own: DAgger's schedule and labels, the gate's quantile and target.
+    assert [declared(METHODS.get(n)) for n in ("dagger", "sgda-dagger", "sgda-gated")] == [
+        DAggerOptions, DAggerOptions, GateOptions
+    ]  # fmt: skip
+    assert not hasattr(SamplingConfig(), "gate_quantile")
     new = ("dagger_beta_decay", "dagger_labels", "gate_quantile", "gate_target")
     assert not set(new) & set(ExperimentConfig().to_json()["sampling"])  # type: ignore[arg-type]
-    changed = ExperimentConfig(sampling=SamplingConfig(dagger_beta_decay=0.0, gate_target="typical"))
-    assert {"dagger_beta_decay", "gate_target"} <= set(changed.to_json()["sampling"])  # type: ignore[arg-type]
+    # A run's configuration keeps the options of the methods that run, at other values than their
+    # defaults only, where run directories have always had them (with the sampling options).
+    options = {"dagger_beta_decay": 0.0, "gate_target": "typical", "gate_quantile": 0.05}
+    changed = ExperimentConfig(methods=("dagger", "sgda-gated"), options=options)
+    assert set(new) & set(changed.to_json()["sampling"]) == {"dagger_beta_decay", "gate_target"}  # type: ignore[arg-type]
+    assert ExperimentConfig.from_json(changed.to_json()) == changed
+    assert changed.options_of(METHODS.get("sgda-gated")) == GateOptions(gate_target="typical")
+    others = ExperimentConfig(methods=("sgda", "dagger"), options=options)
+    assert others.options == {"dagger_beta_decay": 0.0}  # the gate's: of a method that does not run
+    assert ExperimentConfig(methods=("sgda",), options=options).to_json() == ExperimentConfig(
+        methods=("sgda",)
+    ).to_json()
     with pytest.raises(ValueError, match="dagger labels must be one of all, recoverable"):
-        SamplingConfig(dagger_labels="some")
-    with pytest.raises(ValueError, match=r"must lie in \[0, 1\)"):
-        SamplingConfig(dagger_beta_decay=1.0)
+        make(DAggerOptions, {"dagger_labels": "some"})
+    with pytest.raises(ValueError, match=r"dagger beta decay must lie in \[0, 1\)"):
+        ExperimentConfig(methods=("dagger",), options={"dagger_beta_decay": 1.0})
 
 
 def test_dagger_queries_uniforms_conditions_with_the_shadowing_expert() -> None:
-    sampling = SamplingConfig(dagger_beta_decay=0.5)
-    round = dagger_round("dagger", sampling, index=1)
+    round = dagger_round("dagger", SamplingConfig(), index=1, dagger_beta_decay=0.5)
     choice = METHODS.get("dagger").select(round, None)
     uniform = METHODS.get("uniform").select(dataclasses.replace(round, method="uniform"), None)
     assert (choice.conditions, choice.seeds) == (uniform.conditions, uniform.seeds)
@@ -294,12 +342,12 @@ def test_dagger_queries_uniforms_conditions_with_the_shadowing_expert() -> None:
     assert driver.policy is round.policy and driver.beta == 0.25  # beta of round 1: 0.5^2
     assert driver.seed == round.derived_seed("mixture")
     declining = METHODS.get("dagger").select(
-        dagger_round("dagger", SamplingConfig(dagger_labels="recoverable")), None
+        dagger_round("dagger", SamplingConfig(), dagger_labels="recoverable"), None
     )
     assert isinstance(declining.driver, Shadowed) and declining.driver.recoverable_only
     assert declining.driver.beta == 0.5  # the default schedule, round 0
     learner_only = METHODS.get("dagger").select(
-        dagger_round("dagger", SamplingConfig(dagger_beta_decay=0.0), index=1), None
+        dagger_round("dagger", SamplingConfig(), index=1, dagger_beta_decay=0.0), None
     )
     assert isinstance(learner_only.driver, Shadowed) and learner_only.driver.beta == 0.0
 
@@ -328,7 +376,7 @@ def test_sgda_x_dagger_queries_the_conditions_sgda_selects(name: str) -> None:
             assert driver.takeover.target(conditions) == estimate
         typical = (
             METHODS.get(name)
-            .select(dagger_round(name, dataclasses.replace(FAST, gate_target="typical")), pool)
+            .select(dagger_round(name, FAST, gate_target="typical"), pool)
             .driver
         )
         assert isinstance(typical, Shadowed) and isinstance(typical.takeover, CellGate)
@@ -416,7 +464,7 @@ def test_the_dagger_options_are_named_in_help_and_bad_values_are_one_line_and_ex
     assert cli.main([*argv, "--run-dir", str(tmp_path / "run")]) == 2
     err = capsys.readouterr().err
     assert err.startswith(
-        "sgda-spec experiment: error: dagger beta decay and gate quantile must lie in [0, 1)"
+        "sgda-spec experiment: error: dagger beta decay must lie in [0, 1)"
     )
     assert err.count("\n") == 1
     assert not (tmp_path / "run").exists()

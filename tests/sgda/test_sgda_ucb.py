@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from sgda_spec.sgda.methods import FeasibilityOptions
 from sgda_spec.sgda.sampling import (
     FEASIBILITY_PRIOR_MAX,
-    SamplingConfig,
     cell_values,
     feasibility,
     ucb_choice,
@@ -148,7 +148,7 @@ def test_a_cell_aiming_never_reaches_fades() -> None:
 
 
 def test_the_prior_strength_is_bounded() -> None:
-    assert SamplingConfig().feasibility_prior == 2.0
+    assert FeasibilityOptions().feasibility_prior == 2.0  # sgda-feasible's own option
     for bad in (0.0, -1.0, FEASIBILITY_PRIOR_MAX * 2, math.nan):
         with pytest.raises(ValueError, match="feasibility prior must lie in"):
-            SamplingConfig(feasibility_prior=bad)
+            FeasibilityOptions(feasibility_prior=bad)
