@@ -42,6 +42,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from .errors import BadInput, SpecError
+from .notation import cell_notation
 from .parser import DEFAULT_TIME_UNIT, TIME_UNITS
 from .partition import Cell, CellCount, Coverage
 from .plugins import PluginNotFound, Registry
@@ -623,12 +624,6 @@ def _print_stored(stored: Mapping[str, Any], out: TextIO) -> None:
 
 def _verdict(holds: bool | None) -> str:
     return "?" if holds is None else "holds" if holds else "violated"
-
-
-def cell_notation(holds: Sequence[bool]) -> str:
-    """A cell as the paper (and every SGDA report) writes it: ``1∧¬2∧3``, properties numbered from 1 in
-    the spec's order, ¬ marking a violated one."""
-    return "∧".join(f"{j + 1}" if h else f"¬{j + 1}" for j, h in enumerate(holds))
 
 
 def _traces(count: int) -> str:

@@ -130,15 +130,25 @@ def _trajectory(episode: sim.Episode, frames: int) -> Trajectory:
     )
 
 
+SIMULATOR_VERSION = "2b0dd81fc2ecc3eb"
+"""The simulator's behaviour, as a run directory records it (the problem's ``simulator_sha256``): a run
+is never resumed, nor its results merged, across a change of it. Declared, not hashed from the source
+text (which changed with every help string and comment): give it a new value with any change of the
+simulator that can change an episode; tests/sim/test_sim_identity.py fails on every change of the code
+of the modules that decide episodes (docstrings and comments aside) until one either declares a new
+version or re-pins the code as the same behaviour.
+
+Its value is the source hash the committed results recorded (sim/*.py at c29aaf8, the H1 confirmation's
+code): the commits since changed no episode of the paper's methods (the lock-step history rollouts give
+the same bits, tested; shadowed episodes are a new path; tests/sgda/test_sgda_golden.py's intersection
+run is unchanged since 0563f9a), so new runs merge with those results. Runs made between c29aaf8 and
+this declaration recorded the text hash of their day (e.g. 60c9402098e0801b at 0e6245d): merge those
+with ``sgda-spec report --allow-code-change``, as before."""
+
+
 def simulator_fingerprint() -> str:
-    """A hash of the simulator's source (this wiring module excluded): a run directory records it, so a
-    run is never resumed on a simulator that has changed since it started."""
-    digest = hashlib.sha256()
-    package = Path(__file__).resolve().parent
-    for path in sorted(package.glob("*.py")):
-        if path.name != Path(__file__).name:
-            digest.update(path.name.encode() + b"\0" + path.read_bytes())
-    return digest.hexdigest()[:16]
+    """The simulator's behaviour version (:data:`SIMULATOR_VERSION`), which run directories record."""
+    return SIMULATOR_VERSION
 
 
 def _environment(

@@ -18,9 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sgda_spec.cli import cell_notation
+from sgda_spec.notation import cell_notation, row_order
 
-from ._notation import row_order
 from .learner import BCConfig
 from .merge import MergeError, read_checked_json
 from .results import Results

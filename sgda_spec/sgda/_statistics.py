@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sgda_spec.cli import cell_notation
+from sgda_spec.notation import cell_notation
 
 from . import stats
 from .config import INITIAL

@@ -13,10 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from sgda_spec.cli import cell_notation
+from sgda_spec.notation import cell_key, cell_notation, row_order
 
 from . import store
-from ._notation import cell_key, row_order
 from .config import INITIAL
 from .results import Results, Stats
 from .stats import Difference

@@ -17,11 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from sgda_spec.cli import cell_notation
+from sgda_spec.notation import cell_key, cell_notation, row_order
 
 from . import plots, store
 from ._mechanism import mechanism_lines, summed
-from ._notation import cell_key, row_order
 from ._statistics import PROPOSED, Tested, cell_error_lines, comparison_lines, statistics
 from .config import INITIAL, ExperimentConfig, JSONValue, Problem
 from .layout import RunLayout

@@ -6,10 +6,10 @@ expert's rare decisions (brief hard braking) can be predicted from the learner's
     python -m sim.learnability observability --setting student-straight
     python -m sim.learnability report            # docs/learnability.md from docs/results/learnability/
 
-A package, not a module of sim/: the experiment's simulator fingerprint hashes sim/*.py, and this
-measurement does not change the simulator. Results are small JSON files, one per run, whose content
-depends only on the options, the code and the machine they record (no timings): the git commit, the
-simulator's hash (``simulator_sha256``, as run directories record it) and the machine's fingerprint.
+A package of its own: a measurement of the simulator, not a part of it. Results are small JSON files,
+one per run, whose content depends only on the options, the code and the machine they record (no
+timings): the git commit, the simulator's declared version (``simulator_sha256``, as run directories
+record it: ``sim.experiment.SIMULATOR_VERSION``) and the machine's fingerprint.
 """
 
 from __future__ import annotations

@@ -119,3 +119,22 @@ def test_editable_install_finds_the_checkout_grammar(tmp_path: Path) -> None:
     assert location == str(ROOT / "sgda_spec" / "__init__.py")
     assert grammar == "False"  # so the parser found the checkout's top-level grammar/
     assert verdict == "always[0:0.1] (gap > 0) [[False]]"
+
+
+def test_sgda_spec_testing_declares_what_it_imports() -> None:
+    # Every library the shipped sgda_spec.testing imports is a dependency or in its extra, "testing".
+    import ast as python_ast
+    import tomllib
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    declared = {d.split(">")[0].split("=")[0].split("[")[0].split("<")[0] for d in
+                [*project["dependencies"], *project["optional-dependencies"]["testing"]]}  # fmt: skip
+    imported = set()
+    for path in (ROOT / "sgda_spec" / "testing").glob("*.py"):
+        for node in python_ast.walk(python_ast.parse(path.read_text())):
+            if isinstance(node, python_ast.Import):
+                imported |= {alias.name.split(".")[0] for alias in node.names}
+            elif isinstance(node, python_ast.ImportFrom) and node.level == 0 and node.module:
+                imported.add(node.module.split(".")[0])
+    third_party = {name for name in imported if name not in sys.stdlib_module_names and name != "sgda_spec"}
+    assert third_party == {"hypothesis", "numpy"} and third_party <= declared
