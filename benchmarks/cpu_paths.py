@@ -63,6 +63,7 @@ def run_one(out: Path) -> None:
 def measure(name: str, environment: dict[str, str], scratch: Path) -> dict[str, Any]:
     import test_sgda_golden as golden
 
+    from sgda_spec.sgda.layout import RunLayout
     from sgda_spec.sgda.reproducibility import differences
 
     out = scratch / name
@@ -73,7 +74,7 @@ def measure(name: str, environment: dict[str, str], scratch: Path) -> dict[str, 
     )
     if done.returncode != 0:
         return {"setting": name, "environment": environment, "error": done.stderr.strip().splitlines()[-1]}
-    found = golden.comparable(json.loads((out / "report" / "results.json").read_text()))
+    found = golden.comparable(json.loads((RunLayout(out).report / RunLayout.RESULTS).read_text()))
     expected = golden.comparable(json.loads((golden.GOLDEN / "toy.json").read_text()))
     found_differences = differences(expected, found)
     trained = [d.relative for d in found_differences if d.relative is not None]

@@ -64,6 +64,7 @@ from sgda_spec.sgda import store
 from sgda_spec.sgda.cli import from_arguments
 from sgda_spec.sgda.cli import parser as experiment_parser
 from sgda_spec.sgda.executors import LocalExecutor, Session
+from sgda_spec.sgda.layout import RunLayout
 from sgda_spec.sgda.learner import BCConfig, train_bc
 from sgda_spec.sgda.loop import Job
 from sgda_spec.sgda.runner import run_experiment
@@ -249,10 +250,11 @@ class _MeasuredExecutor:
 def _timings(run_dir: Path, key: str) -> dict[str, float]:
     """The loop's own phase timings of a job, from the files it wrote."""
     kind, *rest = key.split(":")
+    layout = RunLayout(run_dir)
     if kind == "initial":
-        paths = [run_dir / f"seed{rest[0]}" / "initial" / "state.json"]
+        paths = [layout.initial(int(rest[0])) / RunLayout.STATE]
     elif kind == "arm":
-        paths = sorted((run_dir / f"seed{rest[0]}" / rest[1]).glob("round*/state.json"))
+        paths = [path / RunLayout.STATE for path in layout.rounds_present(int(rest[0]), rest[1])]
     else:
         return {}
     total: dict[str, float] = {}
@@ -265,19 +267,19 @@ def _timings(run_dir: Path, key: str) -> dict[str, float]:
 def _training_pairs(run_dir: Path, epochs: int) -> int:
     """Pair-epochs of every training of the run: the initial learners' and each round's, on the data
     aggregated up to it."""
-    total = 0
-    for seed_dir in sorted(run_dir.glob("seed*")):
-        def rows(directory: Path) -> int:
-            return int(store.read_arrays(directory / "data.npz")["lengths"].sum())
+    def rows(directory: Path) -> int:
+        return int(store.read_arrays(directory / RunLayout.DATA)["lengths"].sum())
 
-        initial = rows(seed_dir / "initial")
+    layout = RunLayout(run_dir)
+    config = store.read_json(layout.manifest)["config"]
+    total = 0
+    for seed in config["seeds"]:
+        initial = rows(layout.initial(seed))
         total += initial
-        for method in sorted(p for p in seed_dir.iterdir() if (p / "round0").is_dir()):
+        for method in config["methods"]:
             aggregated = initial
-            for r in itertools.count():
-                if not (method / f"round{r}").is_dir():
-                    break
-                aggregated += rows(method / f"round{r}")
+            for path in layout.rounds_present(seed, method):
+                aggregated += rows(path)
                 total += aggregated
     return total * epochs
 

@@ -106,6 +106,11 @@ class RunLayout:
         """The checkpoint of round ``r`` (from 0) of ``method`` for ``seed``."""
         return self.learner(seed, method) / f"round{r}"
 
+    def rounds_present(self, seed: int, method: str) -> list[Path]:
+        """The round directories of ``method`` for ``seed`` that exist, in round order."""
+        found = self.learner(seed, method).glob("round*")
+        return sorted(found, key=lambda path: int(path.name.removeprefix("round")))
+
     def checkpoints(self, seed: int, learner: str, rounds: int) -> list[Path]:
         """The checkpoints ``learner`` of ``seed`` trained on, in order: the initial one alone for
         ``INITIAL``, else the initial one and the method's ``rounds`` rounds."""

@@ -1,6 +1,6 @@
 """The run directory's paths are spelled in one module, ``sgda_spec.sgda.layout``: no other module of the
-application (the SGDA package, its test helpers, the simulator) joins a run-directory segment onto a
-path or names one of the run's files."""
+application (the SGDA package, its test helpers, the simulator, the benchmarks) joins a run-directory
+segment onto a path or names one of the run's files."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 from sgda_spec.sgda.layout import INITIAL, RunLayout
 
 ROOT = Path(__file__).resolve().parents[2]
-SOURCES = [ROOT / "sgda_spec" / "sgda", ROOT / "sgda_spec" / "testing", ROOT / "sim"]
+SOURCES = [ROOT / "sgda_spec" / "sgda", ROOT / "sgda_spec" / "testing", ROOT / "sim", ROOT / "benchmarks"]
 LAYOUT = ROOT / "sgda_spec" / "sgda" / "layout.py"
 
 # Every file name of a run directory, and the directories joined onto a path by name.
