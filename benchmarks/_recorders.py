@@ -1,6 +1,6 @@
 """What benchmarks/experiment.py runs in the worker processes: a job wrapper that records the job's wall
 and CPU time, and an environment wrapper that records every batch of episodes. They live in a module of
-their own because a worker (``python -c``, see sgda_spec.processes) unpickles them by module name and
+their own because a worker (``python -c``, see sgda_spec.sgda.processes) unpickles them by module name and
 cannot import the script's ``__main__``."""
 
 from __future__ import annotations

@@ -39,7 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import sim
 from benchmarks._common import INTERSECTION_SPEC, RESULTS, ROOT, metadata, write_results
-from sgda_spec.processes import WorkerPool
+from sgda_spec.sgda.processes import WorkerPool
 from sim.parallel import process_pool
 
 TARGET_STEPS_PER_CORE = 8000.0

@@ -13,7 +13,7 @@ no more unpacked than the limit, however small the archive.
 
 ``atomic_file(path)`` writes a temporary file (its name holds ``TEMPORARY_MARK``) and renames it over
 ``path`` only when the ``with`` block ends without an error; ``set_commit_guard`` installs a check
-that runs before every such rename (``sgda_spec.processes.bind_to_parent`` installs one in worker
+that runs before every such rename (``sgda_spec.sgda.processes.bind_to_parent`` installs one in worker
 processes) and ``check_commit`` runs it for renames made elsewhere (checkpoint directories).
 """
 

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from sgda_spec.files import TEMPORARY_MARK
-from sgda_spec.processes import sigterm_as_interrupt
-from sgda_spec.ray_support import RayUnavailable, add_executor_arguments, map_tasks, ray_address
 from sgda_spec.sgda.errors import SgdaError
+from sgda_spec.sgda.processes import sigterm_as_interrupt
+from sgda_spec.sgda.ray_support import RayUnavailable, add_executor_arguments, map_tasks, ray_address
 from sim import render
 from sim.conditions import CONDITION_SPACE, Conditions
 from sim.dataset import EpisodeFileError, episode_files, episode_name, read_episode, write_episode

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-from sgda_spec.processes import WorkerPool
+from sgda_spec.sgda.processes import WorkerPool
 
 
 @contextmanager

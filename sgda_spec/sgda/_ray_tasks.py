@@ -1,4 +1,4 @@
-"""The Ray executor's session (ray itself is imported by ``sgda_spec.ray_support`` only).
+"""The Ray executor's session (ray itself is imported by ``sgda_spec.sgda.ray_support`` only).
 
 Tasks are pure (see ``_pure``): a job's inputs travel as bytes in the task's arguments, its outputs
 come back as its return value, and the driver writes them. What a task reports on the way (its stage,
@@ -19,8 +19,7 @@ from collections.abc import Callable, Iterator
 from types import ModuleType
 from typing import Any
 
-from sgda_spec import ray_support as _ray
-
+from . import ray_support as _ray
 from . import store
 from ._pure import job_inputs, run_pure
 from ._sessions import Event, ExecutorError, user_error

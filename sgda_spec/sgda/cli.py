@@ -26,7 +26,6 @@ from pathlib import Path
 from typing import Any
 
 from sgda_spec.cli import finite_number, whole_number
-from sgda_spec.ray_support import add_executor_arguments
 
 from .config import ConfigError, ExperimentConfig, Problem
 from .executors import executor_from
@@ -35,6 +34,7 @@ from .learner import BCConfig
 from .methods import METHODS, PAPER_METHODS
 from .options import declared
 from .problems import DEFAULT_PROBLEM, PROBLEMS, ProblemPlugin, Profile
+from .ray_support import add_executor_arguments
 from .reproducibility import use_cross_cpu_blas
 from .samplers import SAMPLERS
 from .sampling import SamplingConfig

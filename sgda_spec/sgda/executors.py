@@ -32,14 +32,13 @@ from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Protocol
 
-from sgda_spec import ray_support as _ray
-from sgda_spec.processes import Worker
-
+from . import ray_support as _ray
 from . import store
 from ._sessions import Event, ExecutorError, user_error
 from .config import ConfigError
 from .layout import RunLayout
 from .loop import Job, JobKey
+from .processes import Worker
 from .reproducibility import fingerprint
 
 __all__ = [

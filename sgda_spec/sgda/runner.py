@@ -23,7 +23,6 @@ from typing import Any, TextIO
 
 from sgda_spec.cli import exit_status
 from sgda_spec.files import TEMPORARY_MARK
-from sgda_spec.processes import sigterm_as_interrupt
 
 from . import _pure, loop, report, store
 from ._pickling import unpicklable
@@ -35,6 +34,7 @@ from .layout import RunLayout
 from .loop import Arm, EvaluateLearner, InitialData, Job, JobKey, Planner, TestChunk
 from .methods import resolve
 from .outcomes import Specification, cell_count
+from .processes import sigterm_as_interrupt
 from .progress import RunReporter, TqdmReporter
 from .registry import PluginError
 from .reproducibility import fingerprint, source_commit

@@ -27,7 +27,7 @@ class _Captured:
 
 
 def test_what_the_benchmark_submits_a_worker_imports_by_name(tmp_path: Path) -> None:
-    """A worker is a fresh `python -c` (sgda_spec.processes): it unpickles a job's function by its
+    """A worker is a fresh `python -c` (sgda_spec.sgda.processes): it unpickles a job's function by its
     module's name and cannot import the script's __main__, so before this test the benchmark's own job
     wrapper failed every job ("Can't get attribute '_measured' on <module '__main__'>")."""
     sys.path.insert(0, str(ROOT))

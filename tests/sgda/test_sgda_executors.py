@@ -26,8 +26,8 @@ from typing import Any
 import pytest
 
 from sgda_spec import cli
-from sgda_spec import ray_support as _ray
 from sgda_spec.sgda import _pure, loop, store, toy
+from sgda_spec.sgda import ray_support as _ray
 from sgda_spec.sgda.executors import ExecutorError, LocalExecutor, RayExecutor
 from sgda_spec.sgda.learner import BCConfig
 from sgda_spec.sgda.loop import ExperimentConfig

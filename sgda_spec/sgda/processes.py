@@ -36,7 +36,7 @@ from multiprocessing.connection import Connection
 from types import FrameType, TracebackType
 from typing import Any, TypeVar
 
-from .files import set_commit_guard
+from sgda_spec.files import set_commit_guard
 
 __all__ = ["Worker", "WorkerDied", "WorkerPool", "bind_to_parent", "sigterm_as_interrupt"]
 
@@ -71,7 +71,7 @@ try:
     sys.path[:], lock = tasks.recv()
 except EOFError:
     os._exit(0)
-from sgda_spec.processes import _serve
+from sgda_spec.sgda.processes import _serve
 _serve(int(sys.argv[1]), tasks, events, lock)
 """
 
