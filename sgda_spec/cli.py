@@ -19,9 +19,11 @@ With ``--time-tolerance`` it adds how far the traces' times were from their grid
 dataset recorded through ``SpecMonitor``, whether the verdicts it stored in ``info["spec"]`` agree
 with check's (docs/traces.md). ``--json`` prints the same content as one JSON document.
 
-Exit status: 0 success; 1 ``check --min-per-cell N`` found a cell with fewer than N traces; 2 bad
-input or usage (the message names the file, line and column, or the trace, signal and sample); 3 an
-internal error (a bug: please report it; ``SGDA_SPEC_DEBUG=1`` shows the traceback).
+Exit status (:func:`exit_status`, the same for every command, the plugins' included): 0 success; 1
+``check --min-per-cell N`` found a cell with fewer than N traces; 2 bad input or usage (a ``BadInput``
+such as a ``SpecError``, or a file that cannot be read: the message names the file, line and column, or
+the trace, signal and sample); 130 interrupted; 3 anything else, an internal error (a bug: the traceback
+is printed, please report it; ``SGDA_SPEC_DEBUG=1`` lets the exception propagate instead).
 """
 
 from __future__ import annotations
@@ -32,15 +34,18 @@ import json
 import math
 import os
 import sys
+import traceback
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, TextIO
 
 import numpy as np
 
-from .errors import SpecError
+from .errors import BadInput, SpecError
+from .notation import cell_notation
 from .parser import DEFAULT_TIME_UNIT, TIME_UNITS
 from .partition import Cell, CellCount, Coverage
+from .plugins import PluginNotFound, Registry
 from .spec import Evaluation, Spec, load_spec, spec_from_record
 from .traces import (
     DEFAULT_EPISODE_COLUMN,
@@ -60,9 +65,24 @@ EXIT_OK = 0
 EXIT_SHORT = 1
 EXIT_ERROR = 2
 EXIT_INTERNAL = 3
+EXIT_INTERRUPTED = 130
 
 PLUGIN_GROUP = "sgda_spec.commands"
 _BUILT_IN = ("check",)
+
+COMMANDS: Registry[Callable[[argparse.ArgumentParser], Any]] = Registry("command", PLUGIN_GROUP)
+"""The subcommands besides ``check``: ``configure(parser)`` functions by name. This package's are
+registered here as lazy references (so a checkout lists them without an installation, and a missing
+extra breaks only its command); other packages add theirs in the entry point group ``sgda_spec.commands``."""
+for _name, _reference in (
+    ("experiment", "sgda_spec.sgda._commands:configure_experiment"),
+    ("simulate", "sim.cli:configure_simulate"),
+    ("render", "sim.cli:configure_render"),
+    ("import-rtamt", "sgda_spec._rtamt:configure"),
+    ("report", "sgda_spec.sgda._commands:configure_report"),
+    ("export-minari", "sgda_spec.sgda._commands:configure_export_minari"),
+):
+    COMMANDS.register(_name, _reference)
 # Partitions up to this many cells are listed whole; beyond it only cells holding traces are.
 MAX_LISTED_CELLS = 1024
 
@@ -89,33 +109,58 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Runs the command line ``argv`` (default ``sys.argv[1:]``) and returns the exit status."""
     args = list(sys.argv[1:] if argv is None else argv)
     plugins = _plugins()
+    prog = "sgda-spec"
     try:
         if args and args[0] in plugins:
-            return _run_plugin(args[0], plugins[args[0]], args[1:])
+            prog = f"sgda-spec {args[0]}"
+            return _run_plugin(args[0], args[1:])
         namespace = _parser(plugins).parse_args(args)
         run: Run = namespace.run
         return int(run(namespace) or EXIT_OK)
     except SystemExit as exc:  # --help, --version, usage errors, and commands that exit
-        return _exit_status(exc)
-    except SpecError as exc:
-        print(exc, file=sys.stderr)
-        return EXIT_ERROR
-    except OSError as exc:
-        where = f"{exc.filename}: " if exc.filename else ""
-        print(f"sgda-spec: {where}{exc.strerror or exc}", file=sys.stderr)
-        return EXIT_ERROR
-    except KeyboardInterrupt:
-        return 130
-    except Exception as exc:
-        if os.environ.get("SGDA_SPEC_DEBUG"):
+        return _system_exit_status(exc)
+    except (Exception, KeyboardInterrupt) as exc:
+        status = exit_status(exc)
+        if status == EXIT_INTERNAL and os.environ.get("SGDA_SPEC_DEBUG"):
             raise
-        print(f"sgda-spec: internal error: {type(exc).__name__}: {exc}\n"
-              "  please report this with the command line and its input files; "
-              "SGDA_SPEC_DEBUG=1 shows the traceback", file=sys.stderr)
-        return EXIT_INTERNAL
+        explain(exc, prog=prog, file=sys.stderr)
+        return status
 
 
-def _exit_status(exc: SystemExit) -> int:
+def exit_status(error: BaseException | None) -> int:
+    """The status a command that raised ``error`` (None: returned) exits with: 2 for bad input (a
+    ``BadInput``, e.g. a ``SpecError``, or an ``OSError``: a file that cannot be read or written), 130
+    for an interruption, 3 for anything else (a bug, a plugin's own ``ValueError`` included)."""
+    if error is None:
+        return EXIT_OK
+    if isinstance(error, KeyboardInterrupt):
+        return EXIT_INTERRUPTED
+    return EXIT_ERROR if isinstance(error, BadInput | OSError) else EXIT_INTERNAL
+
+
+def explain(error: BaseException, *, prog: str, file: TextIO) -> None:
+    """What ``sgda-spec`` prints for ``error`` raised by the command ``prog`` (e.g. "sgda-spec
+    experiment"): a spec error as it renders itself, other bad input as one line, an internal error as
+    its traceback followed by one line asking for a report; nothing for an interruption (the command
+    says what it kept)."""
+    lead = "sgda-spec: " if prog == "sgda-spec" else f"{prog}: error: "
+    if isinstance(error, KeyboardInterrupt):
+        return
+    if isinstance(error, OSError):
+        where = f"{error.filename}: " if error.filename else ""
+        print(f"{lead}{where}{error.strerror or error}", file=file)
+    elif isinstance(error, SpecError):
+        print(error, file=file)
+    elif isinstance(error, BadInput):
+        print(f"{lead}{error}", file=file)
+    else:
+        traceback.print_exception(error, file=file)
+        head = str(error).strip().splitlines()
+        print(f"{prog}: internal error: {type(error).__name__}: {head[0] if head else ''}\n"
+              "  please report this with the command line and its input files", file=file)  # fmt: skip
+
+
+def _system_exit_status(exc: SystemExit) -> int:
     code = exc.code
     if code is None:
         return EXIT_OK
@@ -133,25 +178,43 @@ def version() -> str:
 # Parser and plugins
 
 
-def _plugins() -> dict[str, importlib.metadata.EntryPoint]:
-    found: dict[str, importlib.metadata.EntryPoint] = {}
-    for entry in importlib.metadata.entry_points(group=PLUGIN_GROUP):
-        # The built-in commands win; of duplicates (an editable and a regular install), the first.
-        if entry.name not in _BUILT_IN and entry.name not in found:
-            found[entry.name] = entry
-    return found
+def _plugins() -> list[str]:
+    """The plugin commands' names: this package's, then the entry points' (looked up again on every
+    call, as a long-lived process may have installed one since)."""
+    COMMANDS.refresh()
+    return [name for name in COMMANDS.names() if name not in _BUILT_IN]
 
 
-def _run_plugin(name: str, entry: importlib.metadata.EntryPoint, argv: Sequence[str]) -> int:
-    parser = argparse.ArgumentParser(prog=f"sgda-spec {name}")
+def _configured(name: str, parser: argparse.ArgumentParser) -> Any:
+    """What the command ``name``'s ``configure`` returns for ``parser``; raises ``_Unloadable`` naming
+    where it came from and what loading or configuring it raised."""
     try:
-        configure = entry.load()
+        configure = COMMANDS.get(name)
+    except PluginNotFound:
+        reference, cause = COMMANDS.broken()[name]
+        raise _Unloadable(reference, cause) from None
+    try:
         run = configure(parser)
         if not (isinstance(run, OwnParser) or callable(run)):
             raise TypeError(f"configure() returned {run!r}, not a function to run")
-    except Exception as exc:  # whatever importing or configuring someone else's module raises
-        print(f"sgda-spec {name}: this command could not be loaded from {entry.value}: "
-              f"{type(exc).__name__}: {exc}\n"
+    except Exception as exc:  # whatever configuring someone else's command raises
+        raise _Unloadable(COMMANDS.reference(name), exc) from None
+    return run
+
+
+class _Unloadable(Exception):
+    def __init__(self, reference: str, cause: Exception) -> None:
+        super().__init__(reference)
+        self.reference, self.cause = reference, cause
+
+
+def _run_plugin(name: str, argv: Sequence[str]) -> int:
+    parser = argparse.ArgumentParser(prog=f"sgda-spec {name}")
+    try:
+        run = _configured(name, parser)
+    except _Unloadable as exc:
+        print(f"sgda-spec {name}: this command could not be loaded from {exc.reference}: "
+              f"{type(exc.cause).__name__}: {exc.cause}\n"
               "  hint: is the package that provides it installed, with its dependencies?", file=sys.stderr)
         return EXIT_ERROR
     if isinstance(run, OwnParser):
@@ -159,7 +222,7 @@ def _run_plugin(name: str, entry: importlib.metadata.EntryPoint, argv: Sequence[
     return int(run(parser.parse_args(list(argv))) or EXIT_OK)
 
 
-def _parser(plugins: Mapping[str, importlib.metadata.EntryPoint]) -> argparse.ArgumentParser:
+def _parser(plugins: Sequence[str]) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="sgda-spec",
         description="Temporal-logic properties of trajectories: check specs and how traces cover "
@@ -214,21 +277,21 @@ def _parser(plugins: Mapping[str, importlib.metadata.EntryPoint]) -> argparse.Ar
     check.set_defaults(run=_check, parser=check)
 
     # Listed for --help only: main() hands these commands' arguments to their own parsers.
-    for name, entry in plugins.items():
-        commands.add_parser(name, help=_summary(entry), add_help=False)
+    for name in plugins:
+        commands.add_parser(name, help=_summary(name), add_help=False)
     return parser
 
 
-def _summary(entry: importlib.metadata.EntryPoint) -> str:
+def _summary(name: str) -> str:
     """The first sentence of the description a plugin gives its parser."""
-    probe = argparse.ArgumentParser(prog=entry.name)
+    probe = argparse.ArgumentParser(prog=name)
     try:
-        entry.load()(probe)
-    except Exception as exc:  # someone else's module: say it is broken, keep --help working
-        return f"(cannot be loaded from {entry.value}: {type(exc).__name__})"
+        _configured(name, probe)
+    except _Unloadable as exc:  # someone else's module: say it is broken, keep --help working
+        return f"(cannot be loaded from {exc.reference}: {type(exc.cause).__name__})"
     text = " ".join((probe.description or "").split())
     sentence = text.split(". ")[0].rstrip(".")
-    return sentence or f"(provided by {entry.value})"
+    return sentence or f"(provided by {COMMANDS.reference(name)})"
 
 
 # Argument types of the check command, shared with the plugin commands so that they read options alike.
@@ -561,12 +624,6 @@ def _print_stored(stored: Mapping[str, Any], out: TextIO) -> None:
 
 def _verdict(holds: bool | None) -> str:
     return "?" if holds is None else "holds" if holds else "violated"
-
-
-def cell_notation(holds: Sequence[bool]) -> str:
-    """A cell as the paper (and every SGDA report) writes it: ``1∧¬2∧3``, properties numbered from 1 in
-    the spec's order, ¬ marking a violated one."""
-    return "∧".join(f"{j + 1}" if h else f"¬{j + 1}" for j, h in enumerate(holds))
 
 
 def _traces(count: int) -> str:

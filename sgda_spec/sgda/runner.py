@@ -21,18 +21,20 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
-from sgda_spec.cli import EXIT_ERROR, EXIT_INTERNAL, EXIT_OK
+from sgda_spec.cli import exit_status
 from sgda_spec.files import TEMPORARY_MARK
-from sgda_spec.processes import sigterm_as_interrupt
 
 from . import _pure, loop, report, store
 from ._pickling import unpicklable
 from ._sessions import user_error
 from .config import ConfigError, ExperimentConfig, JSONValue, Problem
-from .executors import LOCK, Event, Executor, LocalExecutor, Session
+from .errors import SgdaError
+from .executors import Event, Executor, LocalExecutor, Session
+from .layout import RunLayout
 from .loop import Arm, EvaluateLearner, InitialData, Job, JobKey, Planner, TestChunk
 from .methods import resolve
 from .outcomes import Specification, cell_count
+from .processes import sigterm_as_interrupt
 from .progress import RunReporter, TqdmReporter
 from .registry import PluginError
 from .reproducibility import fingerprint, source_commit
@@ -40,31 +42,39 @@ from .results import Invocation, Results
 
 __all__ = ["FINGERPRINT_SUFFIX", "JobError", "JobFailed", "manifest", "run_experiment", "run_identity"]
 
-_MANIFEST = "run.json"
 _MANIFEST_FORMAT = 1
-_INVOCATIONS = "invocations.json"
-EXIT_INTERRUPTED = 130
 
 
 class JobFailed(RuntimeError):
-    """A job raised; carries the job's key and its traceback as text."""
+    """A job raised what no input explains (a bug, a worker that died); carries the job's key and the
+    traceback of the process that ran it as text, also as the exception's note (so that the traceback
+    ``sgda-spec`` prints for an internal error shows where the job broke). ``str()`` is the job's key and
+    the traceback's last line."""
 
     def __init__(self, key: JobKey | str, details: str) -> None:
-        super().__init__(f"job {key} failed:\n{details}")
+        lines = [line for line in details.strip().splitlines() if line.strip()]
+        super().__init__(f"in job {key}: {lines[-1].strip() if lines else 'no details'}")
         self.key = key
         self.details = details
+        self.add_note(f"the traceback of the process that ran job {key}:\n{details.rstrip()}")
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.key, self.details))
 
 
-class JobError(JobFailed):
+class JobError(SgdaError):
     """A job stopped on bad input (a ``SpecError`` such as a ``TraceError``, a ``ConfigError``, invalid
     conditions): ``message`` is the error as the user should see it, ``details`` the traceback (for
     debugging only: the error is the user's to fix, not a bug)."""
 
     def __init__(self, key: JobKey | str, message: str, details: str) -> None:
-        RuntimeError.__init__(self, f"job {key}: {message}")
+        super().__init__(f"job {key}: {message}")
         self.key = key
         self.message = message
         self.details = details
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.key, self.message, self.details))
 
 
 def manifest(problem: Problem, config: ExperimentConfig) -> dict[str, JSONValue]:
@@ -93,6 +103,11 @@ def run_identity(problem: Problem, config: ExperimentConfig) -> dict[str, JSONVa
 def _identity_of(found: dict[str, Any]) -> dict[str, JSONValue]:
     # Round-trip through JSON so tuples and lists compare equal, and the caller's dict stays whole.
     identity: dict[str, Any] = json.loads(json.dumps(found))
+    with contextlib.suppress(ConfigError, KeyError, TypeError, ValueError):
+        # A stored configuration as this code writes it: the options of methods it does not run drop
+        # out (a directory written when every method's options were sampling options keeps its
+        # identity).
+        identity["config"] = ExperimentConfig.from_json(identity["config"]).to_json()
     for option in _EXTENSIBLE:
         identity.get("config", {}).pop(option, None)
     return identity
@@ -142,19 +157,20 @@ def _refused(exc: store.UnsafeEntry) -> ConfigError:
     return ConfigError(f"{exc.filename} {exc.reason}: remove it, or choose another run directory")
 
 
-def _leftover(name: str) -> bool:
+def _leftover(layout: RunLayout, name: str) -> bool:
     """Whether an entry of a directory with no manifest is what a run killed at its very start leaves:
     the lock, a temporary file, the manifest's checksum written before the manifest."""
-    return name in (LOCK, _MANIFEST + store.CHECKSUM_SUFFIX) or TEMPORARY_MARK in name
+    return layout.is_lock_or_manifest_sidecar(name, store.CHECKSUM_SUFFIX) or TEMPORARY_MARK in name
 
 
 def _stored_manifest(run_dir: Path) -> dict[str, Any] | None:
     """The manifest of the run in ``run_dir``, or None if there is none (an absent or empty directory)."""
-    path = run_dir / _MANIFEST
+    layout = RunLayout(run_dir)
+    path = layout.manifest
     if not os.path.lexists(path):
-        if run_dir.exists() and not all(_leftover(entry.name) for entry in run_dir.iterdir()):
+        if run_dir.exists() and not all(_leftover(layout, entry.name) for entry in run_dir.iterdir()):
             raise ConfigError(
-                f"run directory {run_dir} is not empty and holds no {_MANIFEST}; choose another"
+                f"run directory {run_dir} is not empty and holds no {path.name}; choose another"
             )
         return None
     try:
@@ -201,7 +217,7 @@ def _locked(run_dir: Path) -> Iterator[None]:
     processes compare before publishing a file (a process that outlived the run that started it must
     not write into a directory another run now holds); inside, SIGTERM ends the run as Ctrl-C does."""
     try:
-        fd = store.open_lock(run_dir / LOCK)
+        fd = store.open_lock(RunLayout(run_dir).lock)
     except store.UnsafeEntry as exc:
         raise _refused(exc) from None
     try:
@@ -367,15 +383,6 @@ def _handle(event: Event, running: dict[JobKey, Job], planner: Planner, display:
         display.end(job, counted=_counted(key))
 
 
-def _exit_status(error: BaseException | None) -> int:
-    """The status ``sgda-spec experiment`` exits with after a run that raised ``error`` (None: none)."""
-    if error is None:
-        return EXIT_OK
-    if isinstance(error, KeyboardInterrupt):
-        return EXIT_INTERRUPTED
-    return EXIT_ERROR if isinstance(error, ConfigError | OSError) else EXIT_INTERNAL
-
-
 class _InvocationRecord:
     """This invocation's entry in the run directory's invocations.json, kept up to date from its start
     (command, commit, the driver's fingerprint) through every job's end to its own end (exit status),
@@ -383,7 +390,7 @@ class _InvocationRecord:
     entries are kept as they were read, whatever version of sgda-spec wrote them."""
 
     def __init__(self, root: Path, *, workers: int, command: str | None) -> None:
-        self.path = root / _INVOCATIONS
+        self.path = RunLayout(root).invocations
         try:
             earlier = store.read_json(self.path) if os.path.lexists(self.path) else []
         except (OSError, ValueError) as exc:
@@ -416,7 +423,7 @@ class _InvocationRecord:
             job_seconds={} if display is None else dict(display.durations),
             fingerprints=[] if display is None else list(display.fingerprints),
             ended=time.strftime("%Y-%m-%d %H:%M:%S") if ended else None,
-            exit_status=_exit_status(error) if ended else None,
+            exit_status=exit_status(error) if ended else None,
         )
         self._write()
 
@@ -541,7 +548,7 @@ def run_experiment(
         error: BaseException | None = None
         try:
             if whole != listed:
-                store.write_json(root / _MANIFEST, manifest(problem, whole))
+                store.write_json(RunLayout(root).manifest, manifest(problem, whole))
             store.remove_partial(root)
             ctx = loop._Context(problem, whole, str(root), methods)
             planner = Planner(ctx, n_cells=cell_count(spec), lookahead=max(1, executor.workers))

@@ -68,7 +68,10 @@ def test_wheel_ships_the_grammar_and_the_type_marker(wheel: Path) -> None:
         assert archive.read("sgda_spec/grammar/spec.lark") == (ROOT / "grammar" / "spec.lark").read_bytes()
         assert "sgda_spec/py.typed" in names
         (entry_points,) = [n for n in names if n.endswith(".dist-info/entry_points.txt")]
-        assert "sgda-spec = sgda_spec.cli:main" in archive.read(entry_points).decode()
+        declared = archive.read(entry_points).decode()
+        assert "sgda-spec = sgda_spec.cli:main" in declared
+        # This package's commands and problems are registered in code, not as entry points of its own.
+        assert "[sgda_spec.commands]" not in declared and "[sgda_spec.problems]" not in declared
     assert not any(n.startswith("tests/") for n in names)
 
 
@@ -89,6 +92,16 @@ def test_installed_wheel_works_from_another_directory(wheel: Path, tmp_path: Pat
                             text=True, cwd=tmp_path / "elsewhere", env=env, check=False)
     assert result.returncode == 0, result.stderr
     assert "safe  0.1     always[0:0.1] (gap > 0)" in result.stdout
+    # Every command, registered in the installed copy's code, and every problem.
+    result = subprocess.run([str(target / "bin" / "sgda-spec"), "--help"], capture_output=True, text=True,
+                            cwd=tmp_path / "elsewhere", env=env, check=False)
+    assert result.returncode == 0, result.stderr
+    listed = [line.split()[0] for line in result.stdout.splitlines() if line[:4] == "    " and line[4] != " "]
+    assert listed == ["check", "experiment", "simulate", "render", "import-rtamt", "report", "export-minari"]
+    result = subprocess.run([str(target / "bin" / "sgda-spec"), "experiment", "--list"], capture_output=True,
+                            text=True, cwd=tmp_path / "elsewhere", env=env, check=False)
+    assert result.returncode == 0, result.stderr
+    assert "\n  intersection " in result.stdout and "\n  toy " in result.stdout
 
 
 def test_editable_install_finds_the_checkout_grammar(tmp_path: Path) -> None:
@@ -106,3 +119,22 @@ def test_editable_install_finds_the_checkout_grammar(tmp_path: Path) -> None:
     assert location == str(ROOT / "sgda_spec" / "__init__.py")
     assert grammar == "False"  # so the parser found the checkout's top-level grammar/
     assert verdict == "always[0:0.1] (gap > 0) [[False]]"
+
+
+def test_sgda_spec_testing_declares_what_it_imports() -> None:
+    # Every library the shipped sgda_spec.testing imports is a dependency or in its extra, "testing".
+    import ast as python_ast
+    import tomllib
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    declared = {d.split(">")[0].split("=")[0].split("[")[0].split("<")[0] for d in
+                [*project["dependencies"], *project["optional-dependencies"]["testing"]]}  # fmt: skip
+    imported = set()
+    for path in (ROOT / "sgda_spec" / "testing").glob("*.py"):
+        for node in python_ast.walk(python_ast.parse(path.read_text())):
+            if isinstance(node, python_ast.Import):
+                imported |= {alias.name.split(".")[0] for alias in node.names}
+            elif isinstance(node, python_ast.ImportFrom) and node.level == 0 and node.module:
+                imported.add(node.module.split(".")[0])
+    third_party = {name for name in imported if name not in sys.stdlib_module_names and name != "sgda_spec"}
+    assert third_party == {"hypothesis", "numpy"} and third_party <= declared
