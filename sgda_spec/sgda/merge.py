@@ -410,8 +410,12 @@ def merge(
         episodes=episodes,
         sources=_union([*r.sources] or [name] for name, r in named),
         compositions=_compositions(named),
-        low_bit_differences=[line for m in methods for line in learners[m].low_bits],
-        machine_drift=[line for m in methods for line in learners[m].drift],
+        # What earlier merges recorded stays recorded: a merged file merged again (docs, report of
+        # one results file) must still say which seeds came from other machines.
+        low_bit_differences=_union([*(r.low_bit_differences for _, r in named),
+                                    [line for m in methods for line in learners[m].low_bits]]),
+        machine_drift=_union([*(r.machine_drift for _, r in named),
+                              [line for m in methods for line in learners[m].drift]]),  # fmt: skip
     )
     return dataclasses.replace(merged, statistics=statistics(merged))
 

@@ -339,23 +339,6 @@ def _header(results: Results) -> list[str]:
         )
     if results.sources:
         lines.append(f"Merged from: {', '.join(f'`{s}`' for s in results.sources)}.")
-    if results.changed_since:
-        lines.append(
-            f"Built from the stored results; changed since the run: {', '.join(results.changed_since)}."
-        )
-    if results.low_bit_differences:
-        lines.append(
-            "Seeds computed on machines of other fingerprints, equal but for the low bits of trained "
-            f"floats (within {TRAINED_RTOL:g} relative): {'; '.join(results.low_bit_differences)}."
-        )
-    if results.machine_drift:
-        lines.append(
-            "Merged across machines (`--across-machines`): these seeds were computed on machines of "
-            "other fingerprints and differ beyond the low bits; the first input's numbers are kept, and "
-            "the methods another input added on them started from that machine's learners (paired by "
-            f"seed: the same data and test set, learners that differ by this drift): "
-            f"{'; '.join(results.machine_drift)}."
-        )
     return lines
 
 
@@ -563,6 +546,30 @@ def provenance_lines(results: Results) -> list[str]:
         "",
         *[f"- {describe_fingerprint(f)}" for f in results.fingerprints],
     ]
+    merged = _merge_lines(results)
+    return [*lines, *(["", *merged] if merged else [])]
+
+
+def _merge_lines(results: Results) -> list[str]:
+    """What merging changed: code changed since the runs, and seeds of other machines."""
+    lines: list[str] = []
+    if results.changed_since:
+        lines.append(
+            f"Built from the stored results; changed since the run: {', '.join(results.changed_since)}."
+        )
+    if results.low_bit_differences:
+        lines.append(
+            "Seeds computed on machines of other fingerprints, equal but for the low bits of trained "
+            f"floats (within {TRAINED_RTOL:g} relative): {'; '.join(results.low_bit_differences)}."
+        )
+    if results.machine_drift:
+        lines.append(
+            "Merged across machines (`--across-machines`): these seeds were computed on machines of "
+            "other fingerprints and differ beyond the low bits; the first input's numbers are kept, and "
+            "the methods another input added on them started from that machine's learners (paired by "
+            f"seed: the same data and test set, learners that differ by this drift): "
+            f"{'; '.join(results.machine_drift)}."
+        )
     return lines
 
 

@@ -328,6 +328,13 @@ def test_across_machines_merges_drifted_seeds_keeping_the_first_and_listing_them
     assert line.startswith("Initial (no aggregation) seed 1: 2 values differ beyond the low bits between")
     assert "differ in cpu_model, cpu_vendor, mkl_branch; the first one's numbers are kept" in line
     assert line in (out / "report.md").read_text() and merged.low_bit_differences == []
+    # Merged again (the docs merge each setting's files; a report of one results file), the record
+    # of the other machine's seeds stays, once.
+    again = tmp_path / "again"
+    status, _, err = report([str(out / "results.json"), "--out", str(again)], capsys)
+    assert status == 0, err
+    assert Results.from_json(store.read_json(again / "results.json")).machine_drift == [line]
+    assert line in (again / "report.md").read_text()
     # On machines of one fingerprint a difference is still refused, whatever the flag.
     def changed(d: dict[str, Any]) -> None:
         d["methods"]["initial"]["seeds"]["1"]["l1"] = 9.0
