@@ -412,10 +412,12 @@ def merge(
         compositions=_compositions(named),
         # What earlier merges recorded stays recorded: a merged file merged again (docs, report of
         # one results file) must still say which seeds came from other machines.
-        low_bit_differences=_union([*(r.low_bit_differences for _, r in named),
-                                    [line for m in methods for line in learners[m].low_bits]]),
-        machine_drift=_union([*(r.machine_drift for _, r in named),
-                              [line for m in methods for line in learners[m].drift]]),  # fmt: skip
+        low_bit_differences=_union(
+            [*(r.low_bit_differences for _, r in named), [x for m in methods for x in learners[m].low_bits]]
+        ),
+        machine_drift=_union(
+            [*(r.machine_drift for _, r in named), [x for m in methods for x in learners[m].drift]]
+        ),
     )
     return dataclasses.replace(merged, statistics=statistics(merged))
 
