@@ -22,7 +22,7 @@ settings, the paper's learner first).
 from __future__ import annotations
 
 import argparse
-import json
+import dataclasses
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -172,8 +172,9 @@ def lines(rule: Rule) -> list[str]:
 
 
 def _registered(path: Path) -> list[dict[str, str]]:
-    data = json.loads(path.read_text())
-    return [h for h in data.get("hypotheses", []) if str(h.get("id", "")).startswith(H2)]
+    """H2's comparisons as the pre-registration names them (read and checked by the docs' reader)."""
+    found = docs.read_preregistration(path, shown=str(path))
+    return [dataclasses.asdict(h) for h in found.hypotheses if h.id.startswith(H2)] if found else []
 
 
 def main(argv: Sequence[str] | None = None) -> int:
